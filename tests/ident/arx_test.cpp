@@ -3,53 +3,23 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
-#include <random>
-#include <string>
 #include <type_traits>
 #include <vector>
 
 #include <Eigen/Dense>
 
 #include "magctl/ident/arx.hpp"
+#include "support/check.hpp"
+#include "support/ident_signals.hpp"
 
 using namespace magctl;
 using namespace magctl::ident;
+using namespace magctl::test;
 
 namespace {
 
 using VecD = Eigen::VectorXd;
 using MatD = Eigen::MatrixXd;
-
-bool contains(const Error& e, const std::string& text) { return std::string(e.what()).find(text) != std::string::npos; }
-
-std::vector<double> white(std::size_t n, double sigma, unsigned seed) {
-  std::mt19937_64 gen(seed);
-  std::normal_distribution<double> nd(0.0, sigma);
-  std::vector<double> v(n);
-  for (auto& x : v) x = nd(gen);
-  return v;
-}
-
-/// y(t) = −Σ a_i y(t−i) + Σ b_k u(t−nk−k) + c + e(t), from rest (samples before 0 are zero).
-std::vector<double> simulate_arx(const std::vector<double>& u, const std::vector<double>& a,
-                                 const std::vector<double>& b, int nk, double c, const std::vector<double>* e) {
-  const long n = static_cast<long>(u.size());
-  std::vector<double> y(u.size(), 0.0);
-  for (long t = 0; t < n; ++t) {
-    double v = c + (e ? (*e)[static_cast<std::size_t>(t)] : 0.0);
-    for (std::size_t i = 0; i < a.size(); ++i)
-      if (t - 1 - long(i) >= 0) v -= a[i] * y[static_cast<std::size_t>(t - 1 - long(i))];
-    for (std::size_t k = 0; k < b.size(); ++k)
-      if (t - nk - long(k) >= 0) v += b[k] * u[static_cast<std::size_t>(t - nk - long(k))];
-    y[static_cast<std::size_t>(t)] = v;
-  }
-  return y;
-}
-
-template <class S>
-std::vector<S> cast(const std::vector<double>& v) {
-  return std::vector<S>(v.begin(), v.end());
-}
 
 /// The regressor of the contract, written out row by row: φ(t) = [−y(t−1..t−na), u(t−nk..), 1?].
 template <class S>
@@ -92,10 +62,6 @@ Eigen::Matrix<long double, Eigen::Dynamic, Eigen::Dynamic> gauss_solve(
   return b;
 }
 
-template <class S>
-constexpr double tol(double for_double, double for_float) {
-  return std::is_same_v<S, double> ? for_double : for_float;
-}
 
 const std::vector<double> a_true = {-1.5, 0.7};  // poles 0.75 ± 0.37j
 const std::vector<double> b_true = {1.0, 0.5, -0.25};
@@ -107,7 +73,7 @@ constexpr double c_true = 0.5;
 TEMPLATE_TEST_CASE("Noise-free ARX(2,3,3) data give back the true coefficients", "[ident][arx]", float, double) {
   using S = TestType;
   const auto u = white(2000, 1.0, 1);
-  const auto y = simulate_arx(u, a_true, b_true, nk_true, c_true, nullptr);
+  const auto y = simulate_arx(u, a_true, b_true, nk_true, c_true);
   const auto us = cast<S>(u), ys = cast<S>(y);
   const auto fit = fit_arx<S>(us, ys, {2, 3, 3, true});
   REQUIRE(fit.ok());
@@ -155,7 +121,7 @@ TEMPLATE_TEST_CASE("The thesis's FIR model (eq. 3.8) is recovered within its sta
   const auto dither = white(n, 0.2, 7);
   for (std::size_t i = 0; i < n; ++i) u[i] += dither[i];
   const auto e = white(n, 0.5, 8);  // µm of sensor noise
-  const auto y = simulate_arx(u, {}, {2.88980, 0.0, 0.0, 0.0, 6.156454}, 0, 0.0, &e);
+  const auto y = simulate_arx(u, {}, {2.88980, 0.0, 0.0, 0.0, 6.156454}, 0, 0.0, e);
   const auto us = cast<S>(u), ys = cast<S>(y);
 
   const auto fit = fit_fir<S>(us, ys, 5, 0, true);
@@ -177,7 +143,7 @@ TEMPLATE_TEST_CASE("The thesis's FIR model (eq. 3.8) is recovered within its sta
   const auto bad = fit_fir<S>(clean, ys, 5, 0, true);
   REQUIRE_FALSE(bad.ok());
   CHECK(bad.error().code == ErrorCode::rank_deficient);
-  CHECK(contains(bad.error(), "condition number"));
+  CHECK(mentions(bad.error(), "condition number"));
 }
 
 TEST_CASE("Reported standard errors match the spread of estimates over noise realisations", "[ident][arx]") {
@@ -191,7 +157,7 @@ TEST_CASE("Reported standard errors match the spread of estimates over noise rea
   double se0 = 0, se4 = 0;
   for (int r = 0; r < reps; ++r) {
     const auto e = white(n, 0.5, 1000u + unsigned(r));
-    const auto y = simulate_arx(u, {}, {2.88980, 0.0, 0.0, 0.0, 6.156454}, 0, 0.0, &e);
+    const auto y = simulate_arx(u, {}, {2.88980, 0.0, 0.0, 0.0, 6.156454}, 0, 0.0, e);
     const auto fit = fit_fir<double>(u, y, 5, 0, true);
     REQUIRE(fit.ok());
     est0.push_back(fit->theta[0]);
@@ -217,7 +183,7 @@ TEMPLATE_TEST_CASE("QR least squares agrees with a naive normal-equation solve o
   const ArxOrders o{1, 2, 1, true};
   const auto u = white(3000, 1.0, 3);
   const auto e = white(3000, 0.1, 4);
-  const auto y = simulate_arx(u, {-0.6}, {1.0, -0.4}, 1, 0.2, &e);
+  const auto y = simulate_arx(u, {-0.6}, {1.0, -0.4}, 1, 0.2, e);
   const auto us = cast<S>(u), ys = cast<S>(y);
   const auto fit = fit_arx<S>(us, ys, o);
   REQUIRE(fit.ok());
@@ -268,7 +234,7 @@ TEST_CASE("QR agrees with Eigen's pivoted QR of the full regressor on the thesis
   double lp = 0;
   for (std::size_t i = 0; i < u.size(); ++i) u[i] = lp = 0.98 * lp + 0.2 * w[i];
   const auto e = white(u.size(), 0.01, 6);
-  const auto y = simulate_arx(u, {-1.2872, 0.29768}, {7.56088, -7.5816, 0.2708}, 3, 0.901033, &e);
+  const auto y = simulate_arx(u, {-1.2872, 0.29768}, {7.56088, -7.5816, 0.2708}, 3, 0.901033, e);
   const auto fit = fit_arx<double>(u, y, o);
   REQUIRE(fit.ok());
   MatD phi;
@@ -290,13 +256,13 @@ TEMPLATE_TEST_CASE("A single-sine input cannot identify ARX(2,3): rank deficienc
   std::vector<double> u(4000);
   for (std::size_t i = 0; i < u.size(); ++i) u[i] = std::sin(2 * std::numbers::pi * 50.0 * double(i) / 4000.0);
   const auto e = white(u.size(), 0.01, 9);
-  const auto y = simulate_arx(u, a_true, b_true, nk_true, c_true, &e);
+  const auto y = simulate_arx(u, a_true, b_true, nk_true, c_true, e);
   const auto us = cast<S>(u), ys = cast<S>(y);
   const auto fit = fit_arx<S>(us, ys, {2, 3, 3, true});
   REQUIRE_FALSE(fit.ok());
   CHECK(fit.error().code == ErrorCode::rank_deficient);
-  CHECK(contains(fit.error(), "condition number"));
-  CHECK(contains(fit.error(), "fit_arx"));
+  CHECK(mentions(fit.error(), "condition number"));
+  CHECK(mentions(fit.error(), "fit_arx"));
   // Two input lags are enough for one sine (and the intercept is a separate direction).
   CHECK(fit_arx<S>(us, ys, {2, 2, 3, true}).ok());
 }
@@ -308,7 +274,7 @@ TEMPLATE_TEST_CASE("An identically zero regressor column is named", "[ident][arx
   const auto fit = fit_arx<S>(u, y, {1, 2, 0, false});
   REQUIRE_FALSE(fit.ok());
   CHECK(fit.error().code == ErrorCode::rank_deficient);
-  CHECK(contains(fit.error(), "y(t-1)"));
+  CHECK(mentions(fit.error(), "y(t-1)"));
   // With na = 0 an all-zero output is a valid target: zero gain.
   const auto fir = fit_fir<S>(u, y, 2, 0, false);
   REQUIRE(fir.ok());
@@ -320,21 +286,21 @@ TEMPLATE_TEST_CASE("Bad input is refused with a clear error and the data are lef
   using S = TestType;
   const ArxOrders o{2, 3, 3, true};  // t0 = 5, p = 6: needs 12 samples
   const auto u0 = cast<S>(white(200, 1.0, 11));
-  const auto y0 = cast<S>(simulate_arx(white(200, 1.0, 11), a_true, b_true, 3, 0.5, nullptr));
+  const auto y0 = cast<S>(simulate_arx(white(200, 1.0, 11), a_true, b_true, 3, 0.5));
   auto u = u0, y = y0;
 
   SECTION("length mismatch") {
     const auto fit = fit_arx<S>(u, std::span<const S>(y.data(), 150), o);
     REQUIRE_FALSE(fit.ok());
     CHECK(fit.error().code == ErrorCode::size_mismatch);
-    CHECK(contains(fit.error(), "200"));
-    CHECK(contains(fit.error(), "150"));
+    CHECK(mentions(fit.error(), "200"));
+    CHECK(mentions(fit.error(), "150"));
   }
   SECTION("too few samples for the orders") {
     const auto few = fit_arx<S>(std::span<const S>(u.data(), 11), std::span<const S>(y.data(), 11), o);
     REQUIRE_FALSE(few.ok());
     CHECK(few.error().code == ErrorCode::insufficient_data);
-    CHECK(contains(few.error(), "12"));
+    CHECK(mentions(few.error(), "12"));
     CHECK(fit_arx<S>(std::span<const S>(u.data(), 12), std::span<const S>(y.data(), 12), o).ok());
   }
   SECTION("a NaN sample is named with its index") {
@@ -342,14 +308,14 @@ TEMPLATE_TEST_CASE("Bad input is refused with a clear error and the data are lef
     const auto fit = fit_arx<S>(u, y, o);
     REQUIRE_FALSE(fit.ok());
     CHECK(fit.error().code == ErrorCode::non_finite);
-    CHECK(contains(fit.error(), "y[137]"));
+    CHECK(mentions(fit.error(), "y[137]"));
     y = y0;
     u[3] = std::numeric_limits<S>::infinity();
     const auto fir = fit_fir<S>(u, y, 2, 0, false);
     REQUIRE_FALSE(fir.ok());
     CHECK(fir.error().code == ErrorCode::non_finite);
-    CHECK(contains(fir.error(), "u[3]"));
-    CHECK(contains(fir.error(), "fit_fir"));
+    CHECK(mentions(fir.error(), "u[3]"));
+    CHECK(mentions(fir.error(), "fit_fir"));
     u = u0;
   }
   SECTION("a constant input") {
@@ -357,7 +323,7 @@ TEMPLATE_TEST_CASE("Bad input is refused with a clear error and the data are lef
     const auto fit = fit_arx<S>(flat, y, o);
     REQUIRE_FALSE(fit.ok());
     CHECK(fit.error().code == ErrorCode::rank_deficient);
-    CHECK(contains(fit.error(), "constant"));
+    CHECK(mentions(fit.error(), "constant"));
   }
   SECTION("invalid orders") {
     for (const ArxOrders bad : {ArxOrders{-1, 1, 0, false}, ArxOrders{0, 0, 0, false}, ArxOrders{1, 1, -1, false},
@@ -366,7 +332,7 @@ TEMPLATE_TEST_CASE("Bad input is refused with a clear error and the data are lef
       REQUIRE_FALSE(fit.ok());
       CHECK(fit.error().code == ErrorCode::invalid_argument);
     }
-    CHECK(contains(fit_arx<S>(u, y, {0, 0, 0, false}).error(), "nb = 0"));
+    CHECK(mentions(fit_arx<S>(u, y, {0, 0, 0, false}).error(), "nb = 0"));
   }
   CHECK(u == u0);
   CHECK(y == y0);
@@ -376,7 +342,7 @@ TEMPLATE_TEST_CASE("nk is the dead time of b0: fitting with a shorter delay find
                    float, double) {
   using S = TestType;
   const auto u = white(1000, 1.0, 12);
-  const auto y = simulate_arx(u, a_true, b_true, 3, 0.0, nullptr);
+  const auto y = simulate_arx(u, a_true, b_true, 3, 0.0);
   const auto fit = fit_arx<S>(cast<S>(u), cast<S>(y), {2, 4, 2, false});
   REQUIRE(fit.ok());
   const std::vector<double> theta = {-1.5, 0.7, 0.0, 1.0, 0.5, -0.25};
@@ -388,7 +354,7 @@ TEMPLATE_TEST_CASE("nk is the dead time of b0: fitting with a shorter delay find
 TEMPLATE_TEST_CASE("fit_fir is fit_arx with na = 0", "[ident][arx]", float, double) {
   using S = TestType;
   const auto u = cast<S>(white(700, 1.0, 13));
-  const auto y = cast<S>(simulate_arx(white(700, 1.0, 13), {}, {0.3, 1.2}, 2, 0.1, nullptr));
+  const auto y = cast<S>(simulate_arx(white(700, 1.0, 13), {}, {0.3, 1.2}, 2, 0.1));
   const auto fir = fit_fir<S>(u, y, 2, 2, true);
   const auto arx = fit_arx<S>(u, y, {0, 2, 2, true});
   REQUIRE(fir.ok());

@@ -6,9 +6,11 @@
 #include <vector>
 
 #include "magctl/ident/data.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
 using namespace magctl::ident;
+using magctl::test::mentions;
 
 namespace {
 template <class S>
@@ -16,9 +18,6 @@ std::vector<S> ramp(std::size_t n) {
   std::vector<S> v(n);
   for (std::size_t i = 0; i < n; ++i) v[i] = static_cast<S>(0.5 * static_cast<double>(i % 17) - 3.0);
   return v;
-}
-bool contains(const Error& e, const std::string& text) {
-  return std::string(e.what()).find(text) != std::string::npos;
 }
 }  // namespace
 
@@ -35,9 +34,9 @@ TEMPLATE_TEST_CASE("check_signals refuses different lengths, naming both", "[ide
   const auto st = check_signals<S>(u, y, 10, "fit_arx");
   REQUIRE_FALSE(st.ok());
   CHECK(st.error().code == ErrorCode::size_mismatch);
-  CHECK(contains(st.error(), "fit_arx"));
-  CHECK(contains(st.error(), "100"));
-  CHECK(contains(st.error(), "99"));
+  CHECK(mentions(st.error(), "fit_arx"));
+  CHECK(mentions(st.error(), "100"));
+  CHECK(mentions(st.error(), "99"));
 }
 
 TEMPLATE_TEST_CASE("check_signals refuses too few samples, naming the minimum", "[ident][data]", float, double) {
@@ -47,8 +46,8 @@ TEMPLATE_TEST_CASE("check_signals refuses too few samples, naming the minimum", 
   const auto st = check_signals<S>(u, y, 13, "w");
   REQUIRE_FALSE(st.ok());
   CHECK(st.error().code == ErrorCode::insufficient_data);
-  CHECK(contains(st.error(), "12 samples"));
-  CHECK(contains(st.error(), "13"));
+  CHECK(mentions(st.error(), "12 samples"));
+  CHECK(mentions(st.error(), "13"));
 }
 
 TEMPLATE_TEST_CASE("check_signals names the signal and the index of a non-finite sample", "[ident][data]", float,
@@ -61,16 +60,16 @@ TEMPLATE_TEST_CASE("check_signals names the signal and the index of a non-finite
     auto st = check_signals<S>(u, y, 10, "fit_fir");
     REQUIRE_FALSE(st.ok());
     CHECK(st.error().code == ErrorCode::non_finite);
-    CHECK(contains(st.error(), "u[" + std::to_string(k) + "]"));
-    CHECK(contains(st.error(), "nan"));
+    CHECK(mentions(st.error(), "u[" + std::to_string(k) + "]"));
+    CHECK(mentions(st.error(), "nan"));
 
     u[k] = S(1);
     y[k] = -std::numeric_limits<S>::infinity();
     st = check_signals<S>(u, y, 10, "fit_fir");
     REQUIRE_FALSE(st.ok());
     CHECK(st.error().code == ErrorCode::non_finite);
-    CHECK(contains(st.error(), "y[" + std::to_string(k) + "]"));
-    CHECK(contains(st.error(), "-inf"));
+    CHECK(mentions(st.error(), "y[" + std::to_string(k) + "]"));
+    CHECK(mentions(st.error(), "-inf"));
   }
 }
 
@@ -81,7 +80,7 @@ TEMPLATE_TEST_CASE("The first of several bad samples is the one reported", "[ide
   u[8] = std::numeric_limits<S>::quiet_NaN();
   const auto st = check_signals<S>(u, y, 10, "x");
   REQUIRE_FALSE(st.ok());
-  CHECK(contains(st.error(), "u[8]"));
+  CHECK(mentions(st.error(), "u[8]"));
 }
 
 TEMPLATE_TEST_CASE("A constant input is refused as non-exciting", "[ident][data]", float, double) {
@@ -90,8 +89,8 @@ TEMPLATE_TEST_CASE("A constant input is refused as non-exciting", "[ident][data]
   auto st = check_excitation<S>(u, "fit_arx");
   REQUIRE_FALSE(st.ok());
   CHECK(st.error().code == ErrorCode::rank_deficient);
-  CHECK(contains(st.error(), "constant"));
-  CHECK(contains(st.error(), "1.5"));
+  CHECK(mentions(st.error(), "constant"));
+  CHECK(mentions(st.error(), "1.5"));
 
   std::vector<S> zeros(10, S(0));
   CHECK(check_excitation<S>(zeros, "x").error().code == ErrorCode::rank_deficient);

@@ -16,50 +16,16 @@
 #include "magctl/ident/pem.hpp"
 #include "magctl/ident/predict.hpp"
 #include "magctl/ident/quality.hpp"
+#include "support/check.hpp"
+#include "support/ident_signals.hpp"
 
 using namespace magctl;
 using namespace magctl::ident;
+using namespace magctl::test;
 
 namespace {
 
-class Gaussian {
- public:
-  explicit Gaussian(std::uint64_t seed) : rng_(seed) {}
-  double operator()() {
-    const double u1 = (double(rng_() >> 11) + 0.5) * 0x1.0p-53;
-    const double u2 = double(rng_() >> 11) * 0x1.0p-53;
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
-  }
-
- private:
-  std::mt19937_64 rng_;
-};
-
-std::vector<double> white(std::size_t n, double sigma, std::uint64_t seed) {
-  Gaussian g(seed);
-  std::vector<double> x(n);
-  for (auto& v : x) v = sigma * g();
-  return x;
-}
-
-// Output-error system of the brief: y = B/F u + e, B = [0.5 0.3] q⁻¹, F = 1 − 1.5 q⁻¹ + 0.7 q⁻².
-struct OeData {
-  std::vector<double> u, y;
-};
-OeData oe_data(std::uint64_t seed, std::size_t n = 4000, double sigma = 0.5) {
-  OeData d{white(n, 1.0, seed), {}};
-  const auto e = white(n, sigma, seed + 7777);
-  std::vector<double> x(n, 0.0);
-  d.y.resize(n);
-  for (std::size_t t = 0; t < n; ++t) {
-    double s = 0.0;
-    if (t >= 1) s += 0.5 * d.u[t - 1] + 1.5 * x[t - 1];
-    if (t >= 2) s += 0.3 * d.u[t - 2] - 0.7 * x[t - 2];
-    x[t] = s;
-    d.y[t] = s + e[t];
-  }
-  return d;
-}
+// The output-error system of oe_record(): y = B/F u + e, B = [0.5 0.3] q⁻¹, F = 1 − 1.5 q⁻¹ + 0.7 q⁻².
 const double oe_truth[4] = {0.5, 0.3, -1.5, 0.7};  // θ = [b0 b1 f1 f2]
 
 // V(θ) through predict.hpp's residuals (TransferFunction filters): an implementation
@@ -134,7 +100,7 @@ void check_within(const PemFit<double>& fit, const std::vector<double>& truth, d
 }  // namespace
 
 TEST_CASE("on output-error data ARX(2,2,1) is biased, OE(2,2,1) recovers the truth", "[ident][pem]") {
-  const auto data = oe_data(1);
+  const auto data = oe_record(1);
   auto arx = fit_arx<double>(data.u, data.y, ArxOrders{2, 2, 1, false});
   REQUIRE(arx.ok());
   // ARX's equation error F·e is coloured: its F estimate is far outside its own error bars.
@@ -186,7 +152,7 @@ TEST_CASE("OE standard errors agree with the Monte-Carlo spread over 20 records"
   Eigen::MatrixXd est(runs, 4);
   Eigen::VectorXd mean_se = Eigen::VectorXd::Zero(4);
   for (int r = 0; r < runs; ++r) {
-    const auto data = oe_data(100 + std::uint64_t(r));
+    const auto data = oe_record(100 + std::uint64_t(r));
     auto fit = fit_pem<double>(data.u, data.y, PemOrders::oe(2, 2, 1));
     REQUIRE(fit.ok());
     est.row(r) = fit->theta.transpose();
@@ -207,11 +173,11 @@ namespace {
 // The thesis's SAS model read as discrete time (SEED-NOTES errata 1, 2, 9):
 // y = 0.9 + B/F u(t − 3) + 1/(1 − 0.5 q⁻¹) e, B = [7.56088 −7.5816 0.2708], F = [1 −1.2872 0.29768],
 // input eq. 3.7 at 4 kHz plus a white component of σ_u (see the test).
-OeData thesis_data(double sigma_u, std::uint64_t seed, std::size_t n = 4000) {
+Record thesis_data(double sigma_u, std::uint64_t seed, std::size_t n = 4000) {
   const double fs = 4000.0, pi = std::numbers::pi;
   const auto uw = white(n, 1.0, seed);
   const auto e = white(n, 0.5, seed + 1);
-  OeData d;
+  Record d;
   d.u.resize(n);
   d.y.resize(n);
   for (std::size_t t = 0; t < n; ++t)
@@ -359,7 +325,7 @@ TEST_CASE("stability enforcement: unstable trial points are rejected, the fit co
 }
 
 TEST_CASE("fit_pem<float> works on float data (double inside)", "[ident][pem]") {
-  const auto data = oe_data(41);
+  const auto data = oe_record(41);
   const std::vector<float> u(data.u.begin(), data.u.end()), y(data.y.begin(), data.y.end());
   auto fit = fit_pem<float>(u, y, PemOrders::oe(2, 2, 1));
   REQUIRE(fit.ok());
@@ -402,7 +368,7 @@ TEST_CASE("Schur-Cohn stability test and root reflection against eigenvalue root
 }
 
 TEST_CASE("fit_pem refuses bad input with the right error", "[ident][pem]") {
-  const auto data = oe_data(61, 600);
+  const auto data = oe_record(61, 600);
   const auto oe = PemOrders::oe(2, 2, 1);
   SECTION("length mismatch") {
     std::vector<double> y(data.y.begin(), data.y.end() - 1);
@@ -419,7 +385,7 @@ TEST_CASE("fit_pem refuses bad input with the right error", "[ident][pem]") {
     auto r = fit_pem<double>(data.u, y, oe);
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::non_finite);
-    CHECK(std::string(r.error().what()).find("y[123]") != std::string::npos);
+    CHECK(mentions(r.error(), "y[123]"));
   }
   SECTION("a constant input, and an input constant after differencing") {
     const std::vector<double> c(600, 2.0);
@@ -433,12 +399,12 @@ TEST_CASE("fit_pem refuses bad input with the right error", "[ident][pem]") {
     auto r2 = fit_pem<double>(ramp, data.y, d1);
     REQUIRE_FALSE(r2.ok());
     CHECK(r2.error().code == ErrorCode::rank_deficient);
-    CHECK(std::string(r2.error().what()).find("differencing") != std::string::npos);
+    CHECK(mentions(r2.error(), "differencing"));
   }
   SECTION("rank deficiency: orders too high for noise-free data") {
     // y = B/F u exactly (second order): OE(3, 3) has a free pole-zero pair, so the data
     // cannot determine it (the ARX start or the Jacobian is singular).
-    const auto exact = oe_data(61, 600, 0.0);
+    const auto exact = oe_record(61, 600, 0.0);
     auto r = fit_pem<double>(exact.u, exact.y, PemOrders::oe(3, 3, 1));
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::rank_deficient);

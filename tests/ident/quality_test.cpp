@@ -10,49 +10,18 @@
 #include <vector>
 
 #include "magctl/ident/quality.hpp"
+#include "support/check.hpp"
+#include "support/ident_signals.hpp"
 
 using namespace magctl;
 using namespace magctl::ident;
+using namespace magctl::test;
 
 namespace {
 
-class Gaussian {
- public:
-  explicit Gaussian(std::uint64_t seed) : rng_(seed) {}
-  double operator()() {
-    const double u1 = (double(rng_() >> 11) + 0.5) * 0x1.0p-53;
-    const double u2 = double(rng_() >> 11) * 0x1.0p-53;
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(6.283185307179586 * u2);
-  }
-
- private:
-  std::mt19937_64 rng_;
-};
-
-std::vector<double> white(std::size_t n, double sigma, std::uint64_t seed) {
-  Gaussian g(seed);
-  std::vector<double> x(n);
-  for (auto& v : x) v = sigma * g();
-  return x;
-}
-
-template <class S>
-std::vector<S> cast(const std::vector<double>& x) {
-  return std::vector<S>(x.begin(), x.end());
-}
-
 // ARX data A y = B u(t−nk) + e, written out: A = 1 − 1.5 q⁻¹ + 0.7 q⁻², B = [1 0.5], nk = 3.
 std::vector<double> arx_data(const std::vector<double>& u, const std::vector<double>& e) {
-  std::vector<double> y(u.size(), 0.0);
-  for (std::size_t t = 0; t < u.size(); ++t) {
-    double s = e[t];
-    if (t >= 1) s += 1.5 * y[t - 1];
-    if (t >= 2) s -= 0.7 * y[t - 2];
-    if (t >= 3) s += 1.0 * u[t - 3];
-    if (t >= 4) s += 0.5 * u[t - 4];
-    y[t] = s;
-  }
-  return y;
+  return simulate_arx(u, {-1.5, 0.7}, {1.0, 0.5}, 3, 0.0, e);
 }
 
 template <class S>
@@ -248,7 +217,7 @@ TEMPLATE_TEST_CASE("residual test from a model, and its bad input", "[ident][qua
   auto r = residual_test<S>(nan_e, short_u, 20);
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::non_finite);
-  CHECK(std::string(r.error().what()).find("42") != std::string::npos);
+  CHECK(mentions(r.error(), "42"));
   std::vector<S> zero(100, S(0));
   CHECK(residual_test<S>(zero, short_u, 20).error().code == ErrorCode::invalid_argument);
 }
@@ -265,7 +234,7 @@ TEMPLATE_TEST_CASE("fit functions refuse bad input", "[ident][quality]", float, 
   auto r = normalized_fit_percent<S>(y, bad);
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::non_finite);
-  CHECK(std::string(r.error().what()).find("[1]") != std::string::npos);
+  CHECK(mentions(r.error(), "[1]"));
   CHECK(fit_percent(arx_truth<S>(), y, y2).error().code == ErrorCode::size_mismatch);
   CHECK(prediction_fit_percent(arx_truth<S>(), bad, y).error().code == ErrorCode::non_finite);
 }

@@ -5,8 +5,6 @@
 #include <cstdlib>
 #include <limits>
 #include <numbers>
-#include <random>
-#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -14,89 +12,15 @@
 
 #include "magctl/core/concepts.hpp"
 #include "magctl/ident/streaming_arx.hpp"
-
-// Counting allocator hooks: every malloc-family call (Eigen's dynamic matrices call malloc
-// directly; operator new ends in malloc) bumps a counter while counting is on. Skipped under
-// AddressSanitizer, which owns malloc.
-#if defined(__SANITIZE_ADDRESS__)
-#define MAGCTL_TEST_COUNT_MALLOC 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define MAGCTL_TEST_COUNT_MALLOC 0
-#endif
-#endif
-#ifndef MAGCTL_TEST_COUNT_MALLOC
-#define MAGCTL_TEST_COUNT_MALLOC 1
-#endif
-
-#if MAGCTL_TEST_COUNT_MALLOC
-namespace {
-bool g_counting = false;
-long g_allocations = 0;
-}  // namespace
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void* malloc(std::size_t n) {
-  if (g_counting) ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) {
-  if (g_counting) ++g_allocations;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) {
-  if (g_counting) ++g_allocations;
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) {
-  if (g_counting) ++g_allocations;
-  return __libc_memalign(a, n);
-}
-}
-#endif
+#include "support/check.hpp"
+#include "support/ident_allocations.hpp"
+#include "support/ident_signals.hpp"
 
 using namespace magctl;
 using namespace magctl::ident;
+using namespace magctl::test;
 
 namespace {
-
-std::vector<double> white(std::size_t n, double sigma, unsigned seed) {
-  std::mt19937_64 gen(seed);
-  std::normal_distribution<double> nd(0.0, sigma);
-  std::vector<double> v(n);
-  for (auto& x : v) x = nd(gen);
-  return v;
-}
-
-std::vector<double> simulate_arx(const std::vector<double>& u, const std::vector<double>& a,
-                                 const std::vector<double>& b, int nk, double c, const std::vector<double>& e) {
-  const long n = static_cast<long>(u.size());
-  std::vector<double> y(u.size(), 0.0);
-  for (long t = 0; t < n; ++t) {
-    double v = c + e[static_cast<std::size_t>(t)];
-    for (std::size_t i = 0; i < a.size(); ++i)
-      if (t - 1 - long(i) >= 0) v -= a[i] * y[static_cast<std::size_t>(t - 1 - long(i))];
-    for (std::size_t k = 0; k < b.size(); ++k)
-      if (t - nk - long(k) >= 0) v += b[k] * u[static_cast<std::size_t>(t - nk - long(k))];
-    y[static_cast<std::size_t>(t)] = v;
-  }
-  return y;
-}
-
-template <class S>
-std::vector<S> cast(const std::vector<double>& v) {
-  return std::vector<S>(v.begin(), v.end());
-}
-
-bool contains(const Error& e, const std::string& text) { return std::string(e.what()).find(text) != std::string::npos; }
-
-template <class S>
-constexpr double tol(double for_double, double for_float) {
-  return std::is_same_v<S, double> ? for_double : for_float;
-}
 
 /// Relative agreement of two fits, field by field.
 template <class S>
@@ -114,11 +38,9 @@ void check_same_fit(const ArxFit<S>& a, const ArxFit<S>& b, double rel) {
   CHECK(a.model.kind == b.model.kind);
 }
 
-struct Data {
-  std::vector<double> u, y;
-};
-Data arx233(std::size_t n, unsigned seed) {
-  Data d;
+/// ARX(2, 3, 3) with intercept: y = 1.5 y(t−1) − 0.7 y(t−2) + u(t−3) + 0.5 u(t−4) − 0.25 u(t−5) + 0.5 + e.
+Record arx233(std::size_t n, unsigned seed) {
+  Record d;
   d.u = white(n, 1.0, seed);
   d.y = simulate_arx(d.u, {-1.5, 0.7}, {1.0, 0.5, -0.25}, 3, 0.5, white(n, 0.1, seed + 1));
   return d;
@@ -247,7 +169,7 @@ TEMPLATE_TEST_CASE("Too few rows, a constant or a single-sine input are errors; 
   auto r = est.solve();
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::insufficient_data);
-  CHECK(contains(r.error(), "6 regression rows"));
+  CHECK(mentions(r.error(), "6 regression rows"));
   est.update(S(d.u[11]), S(d.y[11]));  // the 7th row makes it solvable
   CHECK(est.solve().ok());
 
@@ -258,7 +180,7 @@ TEMPLATE_TEST_CASE("Too few rows, a constant or a single-sine input are errors; 
   r = est.solve();
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::rank_deficient);
-  CHECK(contains(r.error(), "constant"));
+  CHECK(mentions(r.error(), "constant"));
 
   est.reset();
   for (std::size_t i = 0; i < 2000; ++i) {
@@ -268,7 +190,7 @@ TEMPLATE_TEST_CASE("Too few rows, a constant or a single-sine input are errors; 
   r = est.solve();
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::rank_deficient);
-  CHECK(contains(r.error(), "condition number"));
+  CHECK(mentions(r.error(), "condition number"));
 
   // After reset the same data give the same fit as a fresh estimator.
   est.reset();
@@ -282,10 +204,10 @@ TEST_CASE("StreamingArx::make refuses a dead time outside [0, MaxDelay]", "[iden
   auto neg = StreamingArx<double, 2, 3, true, 8>::make(-1);
   REQUIRE_FALSE(neg.ok());
   CHECK(neg.error().code == ErrorCode::invalid_argument);
-  CHECK(contains(neg.error(), "nk = -1"));
+  CHECK(mentions(neg.error(), "nk = -1"));
   auto big = StreamingArx<double, 2, 3, true, 8>::make(9);
   REQUIRE_FALSE(big.ok());
-  CHECK(contains(big.error(), "MaxDelay = 8"));
+  CHECK(mentions(big.error(), "MaxDelay = 8"));
   CHECK(StreamingArx<double, 2, 3, true, 8>::make(8).ok());
 }
 
@@ -294,18 +216,16 @@ TEMPLATE_TEST_CASE("update() never allocates", "[ident][streaming_arx]", float, 
   using S = TestType;
   const auto d = arx233(3000, 28);
   auto est = StreamingArx<S, 2, 3, true>::make(3).value();
-  g_allocations = 0;
-  g_counting = true;
+  start_counting_allocations();
   for (std::size_t i = 0; i < d.u.size(); ++i) est.update(S(d.u[i]), S(d.y[i]));
   est.update(std::numeric_limits<S>::quiet_NaN(), S(0));  // the gap path too
-  g_counting = false;
-  CHECK(g_allocations == 0);
+  CHECK(stop_counting_allocations() == 0);
   // The counter does count: solve() allocates the fit's vectors.
-  g_counting = true;
+  start_counting_allocations();
   const auto fit = est.solve();
-  g_counting = false;
+  const long solve_allocations = stop_counting_allocations();
   CHECK(fit.ok());
-  CHECK(g_allocations > 0);
+  CHECK(solve_allocations > 0);
 #else
   SUCCEED("allocation counting is disabled under AddressSanitizer");
 #endif
