@@ -30,6 +30,7 @@
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
+#include "magctl/core/spectral.hpp"
 #include "magctl/core/types.hpp"
 
 namespace magctl {
@@ -130,9 +131,17 @@ class Polynomial {
     return rho;
   }
 
-  /// Every root strictly inside the unit circle (by `margin`).
+  /// Every root of zⁿ P(z⁻¹) strictly inside |z| < 1 − margin, by the Schur–Cohn test
+  /// (`schur_stable`, core/spectral.hpp): O(n²), no eigenvalues. Leading zero coefficients
+  /// lower the degree as in `roots()` (roots at infinity are not counted); a constant, or the
+  /// zero polynomial, has no roots and is stable for any margin < 1.
   [[nodiscard]] bool is_stable(S margin = S(0)) const noexcept {
-    return spectral_radius() < S(1) - margin;
+    Index lead = 0;
+    while (lead < c_.size() && c_[lead] == S(0)) ++lead;
+    const S radius = S(1) - margin;
+    if (lead == c_.size()) return radius > S(0);
+    const std::span<const S> a(c_.data() + lead, static_cast<std::size_t>(c_.size() - lead));
+    return detail::schur_stable_upto<detail::SpectralWork<S>, static_cast<std::size_t>(MaxCoeffs - 1)>(a, radius);
   }
 
  private:
