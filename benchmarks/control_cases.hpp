@@ -38,6 +38,7 @@
 #include <cstdio>
 #include <limits>
 #include <numbers>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -105,8 +106,7 @@ SlidingModeParams<S> smc_params(bool thesis_sign = false) {
   SlidingModeParams<S> p;
   p.surface.lambda = S(smc_lambda);
   p.surface.sample_time = sample_time<S>;
-  p.switching = thesis_sign ? SwitchingParams<S>{S(thesis_gain), Switching::sign, S(1)}
-                            : SwitchingParams<S>{S(smc_gain), Switching::saturation, S(smc_phi)};
+  p.switching = thesis_sign ? SwitchingParams<S>{S(thesis_gain), S(1)} : SwitchingParams<S>{S(smc_gain), S(smc_phi)};
   return p;
 }
 template <class S>
@@ -116,7 +116,6 @@ VariableGainSmcParams<S> vg_params() {
   p.switching.a = S(1.2);
   p.switching.gain_min = S(0.05);
   p.switching.gain_max = S(2);
-  p.switching.layer = BoundaryLayer::fixed;
   p.switching.boundary_layer = S(smc_phi);
   return p;
 }
@@ -124,9 +123,9 @@ template <class S>
 SuperTwistingLawParams<S> st_params() {
   SuperTwistingLawParams<S> p;
   p.surface.lambda = S(smc_lambda);
-  p.k1 = S(1e-3);
-  p.k2 = S(100);
-  p.integrator_limit = S(1);
+  p.switching.k1 = S(1e-3);
+  p.switching.k2 = S(100);
+  p.switching.integrator_limit = S(1);
   return p;
 }
 
@@ -152,7 +151,7 @@ const Inputs<S>& inputs() {
     Inputs<S> out;
     const auto m = model<double>();
     auto obs = LuenbergerObserver<double, 2>::make(m, observer_gain<double>()).value();
-    auto c = make_observer_controller(obs, SlidingModeLaw<double, 2>::make(m, smc_params<double>()).value(),
+    auto c = make_observer_controller(obs, SlidingModeLaw<double, 2, Saturation>::make(m, smc_params<double>()).value(),
                                       mou::command_limits<double>())
                  .value();
     auto plant = DiscretePlant<double, 2>::make(m).value();
@@ -183,8 +182,8 @@ inline S clamp_to(S x, S lo, S hi) {
   return x < lo ? lo : (hi < x ? hi : x);
 }
 
-/// Hand-written amplitude + rate limiter (the equations of control/limiter.hpp).
-template <class S>
+/// Hand-written amplitude (+ rate) limiter (the equations of control/limiter.hpp).
+template <class S, bool RateLimited = true>
 struct ScalarLimiter {
   S lo, hi, rate, u = 0;
   bool saturated = false, fault = false;
@@ -204,8 +203,10 @@ struct ScalarLimiter {
       out = hi;
       saturated = true;
     }
-    const S up = u + rate, down = u - rate;
-    out = out > up ? up : (out < down ? down : out);
+    if constexpr (RateLimited) {
+      const S up = u + rate, down = u - rate;
+      out = out > up ? up : (out < down ? down : out);
+    }
     u = out;
     return out;
   }
@@ -556,8 +557,9 @@ struct SmcCase {
   static constexpr const char* name = "SlidingModeLaw";
   static constexpr int floor_fmas = 1;
 
-  struct Lib : LawHarness<S, SlidingModeLaw<S, 2>> {
-    Lib() : LawHarness<S, SlidingModeLaw<S, 2>>{SlidingModeLaw<S, 2>::make(model<S>(), smc_params<S>()).value()} {}
+  using Law = SlidingModeLaw<S, 2, Saturation>;
+  struct Lib : LawHarness<S, Law> {
+    Lib() : LawHarness<S, Law>{Law::make(model<S>(), smc_params<S>()).value()} {}
   };
 
   struct Scalar {
@@ -597,10 +599,9 @@ struct VariableGainCase {
   static constexpr const char* name = "VariableGainSlidingModeLaw";
   static constexpr int floor_fmas = 8;
 
-  struct Lib : LawHarness<S, VariableGainSlidingModeLaw<S, 2>> {
-    Lib()
-        : LawHarness<S, VariableGainSlidingModeLaw<S, 2>>{
-              VariableGainSlidingModeLaw<S, 2>::make(model<S>(), vg_params<S>()).value()} {}
+  using Law = VariableGainSlidingModeLaw<S, 2, Saturation>;
+  struct Lib : LawHarness<S, Law> {
+    Lib() : LawHarness<S, Law>{Law::make(model<S>(), vg_params<S>()).value()} {}
   };
 
   struct Scalar {
@@ -678,7 +679,8 @@ struct SuperTwistingCase {
   struct Scalar {
     ScalarSurface<S> surface = ScalarSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
     ScalarUeq<S> ueq = ScalarUeq<S>::make(model<S>());
-    S k1 = st_params<S>().k1, tk2 = sample_time<S> * st_params<S>().k2, vmax = st_params<S>().integrator_limit;
+    S k1 = st_params<S>().switching.k1, tk2 = sample_time<S> * st_params<S>().switching.k2,
+      vmax = st_params<S>().switching.integrator_limit;
     S v = 0, u_prev = 0;
     S step(const Sample<S>& s) {
       const S e = s.r - s.y;
@@ -697,7 +699,8 @@ struct SuperTwistingCase {
     DynSurface<S> surface = DynSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
     DynUeq<S> ueq = DynUeq<S>::make(model<S>());
     DynVec<S> xh = DynVec<S>::Zero(2);
-    S k1 = st_params<S>().k1, tk2 = sample_time<S> * st_params<S>().k2, vmax = st_params<S>().integrator_limit;
+    S k1 = st_params<S>().switching.k1, tk2 = sample_time<S> * st_params<S>().switching.k2,
+      vmax = st_params<S>().switching.integrator_limit;
     S v = 0, u_prev = 0;
     S step(const Sample<S>& s) {
       xh(0) = s.x1;
@@ -725,10 +728,11 @@ struct ControllerCase {
   static constexpr const char* name = ThesisSign ? "ThesisController(sgn,K=9.5)" : "ThesisController(sat)";
   static constexpr int floor_fmas = 9;
 
-  using Composed = ObserverController<LuenbergerObserver<S, 2>, SlidingModeLaw<S, 2>>;
+  using Law = std::conditional_t<ThesisSign, SlidingModeLaw<S, 2, Sign>, SlidingModeLaw<S, 2, Saturation>>;
+  using Composed = ObserverController<LuenbergerObserver<S, 2>, Law>;
   struct Lib {
     Composed c = make_observer_controller(LuenbergerObserver<S, 2>::make(model<S>(), observer_gain<S>()).value(),
-                                          SlidingModeLaw<S, 2>::make(model<S>(), smc_params<S>(ThesisSign)).value(),
+                                          Law::make(model<S>(), smc_params<S>(ThesisSign)).value(),
                                           mou::command_limits<S>())
                      .value();
     S step(const Sample<S>& s) noexcept { return c.step(s.r, s.y); }
@@ -742,7 +746,7 @@ struct ControllerCase {
     ScalarUeq<S> ueq = ScalarUeq<S>::make(model<S>());
     S gain, inv_phi;
     // limits and the controller's own state
-    ScalarLimiter<S> lim{-mou::command_limit_v<S>, mou::command_limit_v<S>, std::numeric_limits<S>::infinity()};
+    ScalarLimiter<S, false> lim{-mou::command_limit_v<S>, mou::command_limit_v<S>, std::numeric_limits<S>::infinity()};
     S r_last = 0, r_prev = 0;
     bool started = false, fault = false;
     Scalar() {
@@ -796,7 +800,7 @@ struct ControllerCase {
     DynSurface<S> surface = DynSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
     DynUeq<S> ueq = DynUeq<S>::make(model<S>());
     S gain, inv_phi;
-    ScalarLimiter<S> lim{-mou::command_limit_v<S>, mou::command_limit_v<S>, std::numeric_limits<S>::infinity()};
+    ScalarLimiter<S, false> lim{-mou::command_limit_v<S>, mou::command_limit_v<S>, std::numeric_limits<S>::infinity()};
     S r_last = 0, r_prev = 0;
     bool started = false;
     Dynamic() {

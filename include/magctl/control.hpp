@@ -10,4 +10,5 @@
 #include "magctl/control/sliding_mode.hpp"
 #include "magctl/control/sliding_surface.hpp"
 #include "magctl/control/super_twisting.hpp"
+#include "magctl/control/switching.hpp"
 #include "magctl/control/variable_gain_smc.hpp"

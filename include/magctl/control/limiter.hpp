@@ -20,9 +20,16 @@
 /// Faults of the last `apply`: `saturated` when v(k) lay outside [lo, hi], `rate_limited`
 /// when the rate clamp changed the output, `non_finite_input` when v(k) was held out.
 /// `apply` is O(1), noexcept and allocation-free. State: the last output only.
+///
+/// Whether there is a rate limit at all is a type: `OutputLimiter<S>` (`RateLimited` = true)
+/// clamps the change per sample against Δmax (+inf allowed), `AmplitudeLimiter<S>`
+/// (= `OutputLimiter<S, false>`) has no rate clamp in its code. `limit(v, flags)` is `apply`
+/// for composites: it ORs its flags into the caller's and stores only the output, so that a
+/// controller gathers the flags of a sample in one place.
 
 #include <limits>
 #include <string_view>
+#include <type_traits>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
@@ -52,10 +59,11 @@ template <Scalar S>
   return {};
 }
 
-template <Scalar S>
+template <Scalar S, bool RateLimited = true>
 class OutputLimiter {
  public:
   using scalar_type = S;
+  static constexpr bool rate_limited = RateLimited;
 
   /// Limits [amplitude.lo, amplitude.hi] and at most `max_rate_per_sample` change per sample.
   /// Refuses NaN limits, lo > hi, lo = +inf or hi = −inf (no finite output would fit), and a
@@ -66,40 +74,54 @@ class OutputLimiter {
                                       max_rate_per_sample);
         !ok)
       return ok.error();
+    if constexpr (!RateLimited) {
+      if (max_rate_per_sample != std::numeric_limits<S>::infinity())
+        return make_error(ErrorCode::invalid_argument, "OutputLimiter: max_rate_per_sample = ", max_rate_per_sample,
+                          " on an amplitude-only limiter (AmplitudeLimiter); use OutputLimiter<S> for a rate limit");
+    }
     return OutputLimiter(amplitude, max_rate_per_sample);
   }
 
   /// Unlimited: passes every finite value through.
   OutputLimiter() noexcept : OutputLimiter(Limits<S>{}, std::numeric_limits<S>::infinity()) {}
 
+ private:
+  struct Empty {
+    constexpr Empty() noexcept = default;
+    constexpr Empty(S) noexcept {}
+  };
+
+ public:
+
   /// Limits `v` (see the file comment), remembers the result and returns it.
   [[nodiscard]] S apply(S v) noexcept {
+    Fault f = Fault::none;
+    const S u = limit(v, f);
+    faults_ = f;
+    return u;
+  }
+
+  /// `apply` for composites: ORs this sample's flags into `flags` (the limiter's own
+  /// `faults()` is left as it was) and stores the output.
+  [[nodiscard]] S limit(S v, Fault& flags) noexcept {
     if (!is_finite(v)) [[unlikely]] {
-      faults_ = Fault::non_finite_input;
+      flags |= Fault::non_finite_input;
       return u_;
     }
-    // Branches rather than min/max: a loop is rarely at a limit, so they predict well and
-    // the common path is two compares.
-    Fault f = Fault::none;
-    S u = v;
-    if (u < limits_.lo) {
-      u = limits_.lo;
-      f = Fault::saturated;
-    } else if (limits_.hi < u) {
-      u = limits_.hi;
-      f = Fault::saturated;
-    }
-    if (rate_ != std::numeric_limits<S>::infinity()) {  // u_ ∈ [lo, hi]: u stays in both intervals
+    // min/max, not branches: two instructions, and the flag is a compare of the result.
+    S u = v < limits_.lo ? limits_.lo : v;
+    u = limits_.hi < u ? limits_.hi : u;
+    if (u != v) flags |= Fault::saturated;
+    if constexpr (RateLimited) {  // u_ ∈ [lo, hi]: u stays in both intervals; Δmax = inf clamps nothing
       const S down = u_ - rate_, up = u_ + rate_;
       if (u < down) {
         u = down;
-        f |= Fault::rate_limited;
+        flags |= Fault::rate_limited;
       } else if (up < u) {
         u = up;
-        f |= Fault::rate_limited;
+        flags |= Fault::rate_limited;
       }
     }
-    faults_ = f;
     u_ = u;
     return u;
   }
@@ -109,7 +131,14 @@ class OutputLimiter {
   /// The last output u(k−1): where the next rate limit is measured from.
   [[nodiscard]] S output() const noexcept { return u_; }
   [[nodiscard]] const Limits<S>& limits() const noexcept { return limits_; }
-  [[nodiscard]] S max_rate() const noexcept { return rate_; }
+  /// Δmax (+inf for `AmplitudeLimiter`).
+  [[nodiscard]] S max_rate() const noexcept {
+    if constexpr (RateLimited) {
+      return rate_;
+    } else {
+      return std::numeric_limits<S>::infinity();
+    }
+  }
 
   /// Sets the last output to u0, clamped into the amplitude limits (a non-finite u0 counts as 0).
   void reset(S u0 = S(0)) noexcept {
@@ -120,10 +149,16 @@ class OutputLimiter {
  private:
   OutputLimiter(Limits<S> amplitude, S rate) noexcept : limits_(amplitude), rate_(rate) { reset(); }
 
+  // parameters
   Limits<S> limits_;
-  S rate_;
+  [[no_unique_address]] std::conditional_t<RateLimited, S, Empty> rate_;
+  // state
   S u_ = S(0);
   Fault faults_ = Fault::none;
 };
+
+/// Amplitude limits only: no rate clamp in the code.
+template <Scalar S>
+using AmplitudeLimiter = OutputLimiter<S, false>;
 
 }  // namespace magctl

@@ -25,10 +25,18 @@
 /// internally (h + 1 samples for command_first, h for measure_first) to align it with y. A
 /// caller without preview passes r(k) and accepts an h-sample lag.
 ///
-/// The observer must follow `LuenbergerObserver`'s per-sample protocol (observe/luenberger.hpp):
-/// `step(u, y)`, `correct(y)`, `predict(u)`, `estimate()`, `prediction()`, `faults()`,
-/// `model()`, `estimate_uses_current_measurement()`, `reset(x0)`; the law models `ControlLaw`
-/// (control/control_law.hpp).
+/// The observer models `Observer` (core/concepts.hpp: every expression used here, so an
+/// observer that lacks one fails at the concept check); the law models `ControlLaw`
+/// (control/control_law.hpp); the limiter is `AmplitudeLimiter<S>` (no rate clamp in the
+/// code: `make_observer_controller(obs, law, limits)`) or `OutputLimiter<S>` with a rate limit
+/// (`make_observer_controller(obs, law, limits, max_rate)`).
+///
+/// Cost per sample: r and y are tested for finiteness once here, the observer runs its fused
+/// `advance` (no test, no flag), the surface its `update_finite`, and the flags of the sample
+/// are gathered once, in `faults()`. With `MaxHorizon` = 0 (the default: a model with D ≠ 0
+/// has h = 0 and needs no preview) the reference is delayed by one scalar, not a ring; a model
+/// with D = 0 has h = ρ ≥ 1 and needs `make_observer_controller<Sampling::..., H>` with H ≥ h
+/// (`make` says so when H is too small).
 ///
 /// Compile-time checks (static_assert):
 /// - observer and law share the scalar type and the state dimension;
@@ -55,6 +63,9 @@
 ///                                                        .switching = {.gain = 9.5}}).value();
 ///     auto smc = make_observer_controller(obs, law, Limits<double>{-4, 4}).value();
 ///     const double u = smc.step(r, y);
+///
+/// (`SlidingModeLaw<double, 2, Saturation>` with `.boundary_layer = φ` is the boundary-layer
+/// law; see docs/control.md for why the relay's K = 9.5 chatters.)
 ///
 /// `step` is O(N²), `noexcept`, allocation-free, no virtual calls. Models `Controller`.
 
@@ -86,7 +97,8 @@ struct ObserverControllerOptions {
   bool hold_integrators_while_saturated = true;
 };
 
-template <Observer Obs, ControlLaw Law, Sampling Sm = Sampling::command_first, int MaxHorizon = 8>
+template <Observer Obs, ControlLaw Law, Sampling Sm = Sampling::command_first, int MaxHorizon = 0,
+          class Limiter = AmplitudeLimiter<typename Obs::scalar_type>>
 class ObserverController {
   static_assert(std::is_same_v<typename Obs::scalar_type, typename Law::scalar_type>,
                 "ObserverController: observer and law must use the same scalar type");
@@ -97,16 +109,27 @@ class ObserverController {
                 "Sampling::command_first the measurement depends on the command (D != 0); use "
                 "Sampling::measure_first with a D = 0 model and a current-form observer");
   static_assert(MaxHorizon >= 0, "ObserverController: MaxHorizon must be >= 0");
+  static_assert(std::is_same_v<typename Limiter::scalar_type, typename Obs::scalar_type>,
+                "ObserverController: the limiter must use the observer's scalar type");
 
  public:
   using scalar_type = typename Obs::scalar_type;
   using S = scalar_type;
   using observer_type = Obs;
   using law_type = Law;
+  using limiter_type = Limiter;
   static constexpr int state_dim = Obs::state_dim;
   static constexpr Sampling sampling = Sm;
+  static constexpr int max_horizon = MaxHorizon;
 
-  [[nodiscard]] static Result<ObserverController> make(Obs observer, Law law, OutputLimiter<S> limiter,
+  /// The controller's own state (the observer's, the law's and the limiter's are theirs).
+  struct State {
+    S request = S(0);        ///< the law's last request, before limiting
+    bool started = false;    ///< a sample has been taken since the last reset
+    Fault faults = Fault::none;  ///< flags of the last step
+  };
+
+  [[nodiscard]] static Result<ObserverController> make(Obs observer, Law law, Limiter limiter,
                                                        ObserverControllerOptions options = {}) noexcept {
     if constexpr (Sm == Sampling::measure_first) {
       if (observer.model().D()(0, 0) != S(0))
@@ -123,7 +146,9 @@ class ObserverController {
     const int h = law.horizon();
     if (h < 0 || h > MaxHorizon)
       return make_error(ErrorCode::invalid_argument, "ObserverController: the law's horizon h = ", h,
-                        " exceeds MaxHorizon = ", MaxHorizon);
+                        " exceeds MaxHorizon = ", MaxHorizon,
+                        ": a model with D = 0 needs its reference h samples ahead; make the controller with "
+                        "make_observer_controller<Sampling::command_first, H>(...) (or measure_first), H >= h");
     const unsigned delay = static_cast<unsigned>(h) + (Sm == Sampling::command_first ? 1u : 0u);
     return ObserverController(std::move(observer), std::move(law), limiter, delay, options);
   }
@@ -131,49 +156,44 @@ class ObserverController {
   /// u(k) from the reference r(k + h) and the measurement y (see the file comment).
   [[nodiscard]] S step(S r, S y) noexcept {
     Fault f = Fault::none;
-    if (is_finite(r)) {
-      r_last_ = r;
-    } else {
-      f |= Fault::non_finite_input;
-      r = r_last_;
+    if (!is_finite(r)) [[unlikely]] {
+      f = Fault::non_finite_input;
+      r = newest_reference();  // the last finite reference (0 before the first)
     }
     const bool y_ok = is_finite(y);
-    if (!y_ok) f |= Fault::non_finite_input;
-    if (!started_) ref_.fill(r);
-    head_ = (head_ + 1u) & ring_mask;
-    ref_[head_] = r;
-    const S r_aligned = ref_[(head_ - delay_) & ring_mask];  // r pushed `delay_` samples ago
+    if (!y_ok) [[unlikely]] f |= Fault::non_finite_input;
+    // Anti-windup: the previous output was clipped (hold_mask_ is `saturated` or none).
+    const bool integrate = !has(st_.faults, hold_mask_);
+    const S r_aligned = push_reference(r);
 
-    bool error_valid = false;
+    bool error_valid = y_ok;
     if constexpr (Sm == Sampling::command_first) {
-      if (started_) {
-        observer_.step(u_, y);
-        f |= observer_.faults();
-        error_valid = y_ok;
+      if (st_.started) [[likely]] {
+        observer_.advance(limiter_.output(), y, y_ok);
+      } else {
+        error_valid = false;  // no command has acted yet
+        st_.started = true;
       }
     } else {
       observer_.correct(y);
-      f |= observer_.faults();
-      error_valid = y_ok;
+      st_.started = true;
     }
-    started_ = true;
 
-    const bool integrate = !(options_.hold_integrators_while_saturated && has(limiter_.faults(), Fault::saturated));
-    const LawContext<S, state_dim> ctx{r,  error_valid ? r_aligned - y : S(0), y_ok ? y : S(0), estimate(),
-                                       u_, error_valid, integrate};
-    request_ = law_.step(ctx);
-    u_ = limiter_.apply(request_);
-    f |= limiter_.faults();
+    const LawContext<S, state_dim> ctx{r,        error_valid ? r_aligned - y : S(0), y_ok ? y : S(0), estimate(),
+                                       limiter_.output(), error_valid, integrate};
+    const S v = law_.step(ctx);
+    st_.request = v;
+    const S u = limiter_.limit(v, f);
     if constexpr (Sm == Sampling::measure_first) {
-      observer_.predict(u_);
+      observer_.predict(u);
       f |= observer_.faults();
     }
-    faults_ = f;
-    return u_;
+    st_.faults = f;
+    return u;
   }
 
   /// Flags of the last step.
-  [[nodiscard]] Fault faults() const noexcept { return faults_; }
+  [[nodiscard]] Fault faults() const noexcept { return st_.faults; }
 
   /// Observer back to the estimate it had when the controller was made, law at rest,
   /// output back to clamp(0).
@@ -181,33 +201,32 @@ class ObserverController {
     observer_.reset(x0_);
     law_.reset();
     limiter_.reset();
-    u_ = limiter_.output();
-    request_ = S(0);
-    r_last_ = S(0);
-    started_ = false;
-    faults_ = Fault::none;
+    st_ = State{};
+    ref_ = {};
+    head_ = 0;
   }
 
   /// The last applied output u(k).
-  [[nodiscard]] S output() const noexcept { return u_; }
+  [[nodiscard]] S output() const noexcept { return limiter_.output(); }
   /// The law's request before limiting (may be outside the limits; NaN only if the law failed).
-  [[nodiscard]] S request() const noexcept { return request_; }
+  [[nodiscard]] S request() const noexcept { return st_.request; }
   [[nodiscard]] int horizon() const noexcept { return law_.horizon(); }
   [[nodiscard]] const Obs& observer() const noexcept { return observer_; }
   [[nodiscard]] const Law& law() const noexcept { return law_; }
   /// For run-time parameter changes through the law's validated setters.
   [[nodiscard]] Law& law() noexcept { return law_; }
-  [[nodiscard]] const OutputLimiter<S>& limiter() const noexcept { return limiter_; }
+  [[nodiscard]] const Limiter& limiter() const noexcept { return limiter_; }
+  [[nodiscard]] const State& state() const noexcept { return st_; }
 
  private:
-  ObserverController(Obs observer, Law law, OutputLimiter<S> limiter, unsigned delay,
-                     ObserverControllerOptions options) noexcept
-      : observer_(std::move(observer)), law_(std::move(law)), limiter_(limiter), delay_(delay), options_(options),
+  ObserverController(Obs observer, Law law, Limiter limiter, unsigned delay, ObserverControllerOptions options) noexcept
+      : observer_(std::move(observer)), law_(std::move(law)), limiter_(limiter), delay_(delay),
+        hold_mask_(options.hold_integrators_while_saturated ? Fault::saturated : Fault::none),
         x0_(observer_.prediction()) {
     reset();
   }
 
-  [[nodiscard]] const Vec<S, state_dim>& estimate() const noexcept {
+  [[gnu::always_inline]] const auto& estimate() const noexcept {
     if constexpr (Sm == Sampling::command_first) {
       return observer_.prediction();
     } else {
@@ -215,33 +234,67 @@ class ObserverController {
     }
   }
 
+  // The reference delay: r pushed `delay_` samples ago. With MaxHorizon = 0 the delay is one
+  // sample (command_first) or none (measure_first): a scalar. Otherwise a ring of the last
+  // delay_ + 1 references, a power-of-two size for a masked index.
+  static constexpr bool scalar_delay = MaxHorizon == 0;
+  static constexpr unsigned ring_size = scalar_delay ? 1u : std::bit_ceil(static_cast<unsigned>(MaxHorizon) + 2u);
+  static constexpr unsigned ring_mask = ring_size - 1u;
+
+  [[gnu::always_inline]] S newest_reference() const noexcept { return ref_[head_]; }
+
+  /// Pushes r(k) (finite) and returns the reference aligned with the measurement.
+  [[gnu::always_inline]] S push_reference(S r) noexcept {
+    if constexpr (scalar_delay) {
+      if constexpr (Sm == Sampling::measure_first) {
+        ref_[0] = r;
+        return r;
+      } else {
+        const S aligned = st_.started ? ref_[0] : r;  // the first sample has no past reference
+        ref_[0] = r;
+        return aligned;
+      }
+    } else {
+      if (!st_.started) [[unlikely]] ref_.fill(r);
+      head_ = (head_ + 1u) & ring_mask;
+      ref_[head_] = r;
+      return ref_[(head_ - delay_) & ring_mask];
+    }
+  }
+
   Obs observer_;
   Law law_;
-  OutputLimiter<S> limiter_;
-  // The reference ring: the last `delay_` + 1 references, a power-of-two size for a masked index.
-  static constexpr unsigned ring_size = std::bit_ceil(static_cast<unsigned>(MaxHorizon) + 2u);
-  static constexpr unsigned ring_mask = ring_size - 1u;
+  Limiter limiter_;
+  // parameters
+  unsigned delay_;
+  Fault hold_mask_;
+  Vec<S, state_dim> x0_;
+  // state
+  State st_{};
   std::array<S, ring_size> ref_{};
   unsigned head_ = 0;
-  unsigned delay_;
-  ObserverControllerOptions options_;
-  Vec<S, state_dim> x0_;
-  S u_ = S(0);
-  S request_ = S(0);
-  S r_last_ = S(0);
-  bool started_ = false;
-  Fault faults_ = Fault::none;
 };
 
-/// `ObserverController` with a limiter made from `limits` and `max_rate_per_sample`.
-template <Sampling Sm = Sampling::command_first, int MaxHorizon = 8, Observer Obs, ControlLaw Law>
+/// `ObserverController` with amplitude limits only (no rate clamp in the code).
+template <Sampling Sm = Sampling::command_first, int MaxHorizon = 0, Observer Obs, ControlLaw Law>
 [[nodiscard]] Result<ObserverController<Obs, Law, Sm, MaxHorizon>> make_observer_controller(
-    Obs observer, Law law, Limits<typename Obs::scalar_type> limits = {},
-    typename Obs::scalar_type max_rate_per_sample = std::numeric_limits<typename Obs::scalar_type>::infinity(),
-    ObserverControllerOptions options = {}) noexcept {
-  auto limiter = OutputLimiter<typename Obs::scalar_type>::make(limits, max_rate_per_sample);
+    Obs observer, Law law, Limits<typename Obs::scalar_type> limits = {}, ObserverControllerOptions options = {}) noexcept {
+  auto limiter = AmplitudeLimiter<typename Obs::scalar_type>::make(limits);
   if (!limiter) return limiter.error();
   return ObserverController<Obs, Law, Sm, MaxHorizon>::make(std::move(observer), std::move(law), *limiter, options);
+}
+
+/// `ObserverController` with amplitude limits and at most `max_rate_per_sample` change per
+/// sample (+inf: a rate clamp that never acts; prefer the overload without a rate).
+template <Sampling Sm = Sampling::command_first, int MaxHorizon = 0, Observer Obs, ControlLaw Law>
+[[nodiscard]] Result<ObserverController<Obs, Law, Sm, MaxHorizon, OutputLimiter<typename Obs::scalar_type>>>
+make_observer_controller(Obs observer, Law law, Limits<typename Obs::scalar_type> limits,
+                         typename Obs::scalar_type max_rate_per_sample, ObserverControllerOptions options = {}) noexcept {
+  using S = typename Obs::scalar_type;
+  auto limiter = OutputLimiter<S>::make(limits, max_rate_per_sample);
+  if (!limiter) return limiter.error();
+  return ObserverController<Obs, Law, Sm, MaxHorizon, OutputLimiter<S>>::make(std::move(observer), std::move(law),
+                                                                            *limiter, options);
 }
 
 }  // namespace magctl

@@ -1,39 +1,57 @@
 #pragma once
 /// \file control/sliding_mode.hpp
-/// Fixed-gain sliding-mode control: equivalent control plus a switching term.
+/// Sliding-mode control: equivalent control plus a switching term, one law over a switching
+/// policy.
 ///
-///     U(k) = Ueq(k) + K ψ(S)                                  (thesis eq. 4.15 with ψ = sgn)
+///     U(k) = Ueq(k) + sgn(d) w(k)
 ///
-///     ψ(S) = sgn S              the thesis's discontinuous law (eq. 4.15, 4.21)
-///            sat(S/φ)           boundary layer of width φ (Slotine & Li 1991, ch. 7,
-///                               "continuous approximations of switching control laws")
-///            tanh(S/φ)          smooth boundary layer (the thesis's future work, §6)
+///     fixed gain       w = K ψ(S)                              (thesis eq. 4.15 with ψ = sgn)
+///     variable gain    w = K(k) ψ(S), K(k) = a |U(k−1) − Um(k)|  (eq. 4.24–4.27; variable_gain_smc.hpp)
+///     super-twisting   w = k1 √|S| sgn S + v, v̇ = k2 sgn S     (Levant 1993; super_twisting.hpp)
 ///
 /// S is the sliding surface of control/sliding_surface.hpp (eq. 4.9), Ueq the equivalent
-/// control of control/equivalent_control.hpp (eq. 4.11, corrected). Sign convention: e = r − y,
-/// so S > 0 means the output is behind the reference and the switching term pushes u up;
-/// this presumes a positive input gain d (the thesis's model: D = 7.56 µm/V). For a model
-/// with d < 0 the switching term is negated automatically (sgn d is part of the law).
+/// control of control/equivalent_control.hpp (eq. 4.11, corrected), ψ a switching function of
+/// control/switching.hpp. Sign convention: e = r − y, so S > 0 means the output is behind the
+/// reference and the switching term pushes u up; this presumes a positive input gain d (the
+/// thesis's model: D = 7.56 µm/V). For a model with d < 0 the switching term is negated
+/// automatically (sgn d is part of the law, folded into the gain once).
 ///
 /// Timing (in an `ObserverController`): the newest measured error is that of the previous
 /// sample, so the switching term uses S(k−1) while Ueq(k) uses x̂(k|k−1); nothing in U(k)
 /// depends on y(k), hence no algebraic loop even when D ≠ 0.
 ///
+/// ## One law, three policies
+/// `BasicSlidingModeLaw<S, N, Reaching, Order>` holds the surface (order n = `Order`), the
+/// equivalent control and the switching term the policy `Reaching` names; every choice that
+/// selects code is a type, so `step()` holds only the code in use:
+///
+/// | alias                                            | Reaching                              |
+/// |--------------------------------------------------|---------------------------------------|
+/// | `SlidingModeLaw<S, N, Psi = Sign, Order = 2>`    | `FixedGainReaching<Psi>`              |
+/// | `VariableGainSlidingModeLaw<S, N, Layer, Nominal, Order>` | `VariableGainReaching<Layer, Nominal>` |
+/// | `SuperTwistingLaw<S, N, Order = 2>`              | `SuperTwistingReaching`               |
+///
+/// A policy models `ReachingPolicy`: `R::term<S, N>` is a class with `Params`,
+/// `check(params, sample_time, who)` → Status, `from_checked(params, model, eq, direction)`,
+/// `step(s, ctx, ueq, eq)` noexcept → the signed switching term, `reset()` and
+/// `static constexpr bool stateless`.
+///
 /// | symbol | size | meaning                                  | rule      |
 /// |--------|------|------------------------------------------|-----------|
 /// | K      | 1    | switching gain, actuator units (V)       | K ≥ 0     |
 /// | φ      | 1    | boundary-layer width, units of S         | φ > 0     |
-/// | ψ      | —    | switching function                       | enum      |
 /// | x̂      | N    | state estimate (from the context)        |           |
 ///
 /// `step` is O(N), `noexcept`, allocation-free; parameters are validated by `make` and by
 /// `set_switching` (all or nothing).
 
-#include <cmath>
+#include <concepts>
+#include <string_view>
 
 #include "magctl/control/control_law.hpp"
 #include "magctl/control/equivalent_control.hpp"
 #include "magctl/control/sliding_surface.hpp"
+#include "magctl/control/switching.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
@@ -41,144 +59,159 @@
 
 namespace magctl {
 
-/// The switching function ψ.
-enum class Switching {
-  sign,        ///< sgn S (thesis)
-  saturation,  ///< sat(S/φ), boundary layer
-  tanh,        ///< tanh(S/φ), smooth boundary layer
-};
-
-/// ψ(s) with `inv_phi` = 1/φ (ignored by `sign`).
-template <Scalar S>
-[[nodiscard]] inline S switching_function(Switching f, S s, S inv_phi) noexcept {
-  switch (f) {
-    case Switching::sign: return sign(s);
-    case Switching::saturation: return sat(s * inv_phi);
-    case Switching::tanh: return std::tanh(s * inv_phi);
-  }
-  return S(0);
-}
-
-template <Scalar S>
-struct SwitchingParams {
-  S gain = S(2);                          ///< K ≥ 0 (thesis: 2 in simulation, 9.5 and 8 in experiments)
-  Switching function = Switching::sign;   ///< ψ
-  S boundary_layer = S(1);                ///< φ > 0 (used by saturation and tanh)
-};
-
-/// The switching term K ψ(S), validated once.
-template <Scalar S>
-class FixedGainSwitching {
- public:
-  using scalar_type = S;
-  using Params = SwitchingParams<S>;
-
-  [[nodiscard]] static Result<FixedGainSwitching> make(const Params& p) noexcept {
-    MAGCTL_TRY(check(p, "FixedGainSwitching"));
-    return FixedGainSwitching(p);
-  }
-
-  /// Validates `p` for component `who`; shared with the laws that embed this term.
-  [[nodiscard]] static Status check(const Params& p, const char* who) noexcept {
-    if (!is_finite(p.gain) || p.gain < S(0))
-      return make_error(ErrorCode::invalid_argument, who, ": gain K = ", p.gain, " must be finite and >= 0");
-    if (!is_finite(p.boundary_layer) || !(p.boundary_layer > S(0)))
-      return make_error(ErrorCode::invalid_argument, who, ": boundary_layer phi = ", p.boundary_layer,
-                        " must be finite and > 0");
-    if (p.function != Switching::sign && p.function != Switching::saturation && p.function != Switching::tanh)
-      return make_error(ErrorCode::invalid_argument, who, ": switching function is not a known kind");
-    const S inv = S(1) / p.boundary_layer;
-    if (!is_finite(inv))
-      return make_error(ErrorCode::invalid_argument, who, ": boundary_layer phi = ", p.boundary_layer,
-                        " is too small: 1/phi overflows");
-    return {};
-  }
-
-  /// K ψ(s).
-  [[nodiscard]] S term(S s) const noexcept { return gain_ * switching_function(p_.function, s, inv_phi_); }
-
-  [[nodiscard]] const Params& params() const noexcept { return p_; }
-
- private:
-  explicit FixedGainSwitching(const Params& p) noexcept
-      : p_(p), gain_(p.gain), inv_phi_(S(1) / p.boundary_layer) {}
-
-  Params p_;
-  S gain_;
-  S inv_phi_;
-};
-
-template <Scalar S>
+/// Parameters of a sliding-mode law: the surface and the policy's switching term.
+template <Scalar S, class SwitchingP = SwitchingParams<S>>
 struct SlidingModeParams {
-  SlidingSurfaceParams<S> surface{};  ///< λ, n, integral, τ; sample_time must equal the model's
-  SwitchingParams<S> switching{};     ///< K, ψ, φ
+  SlidingSurfaceParams<S> surface{};  ///< λ, integral, τ; sample_time must equal the model's
+  SwitchingP switching{};             ///< the policy's parameters (K, φ for the fixed gain)
 };
 
-/// U = Ueq(x̂, r) + sgn(d) K ψ(S(e)); models `ControlLaw`.
-template <Scalar S, int N>
-class SlidingModeLaw {
+template <class R, class S, int N>
+concept ReachingTerm = requires(typename R::template term<S, N> t, const typename R::template term<S, N>::Params& p,
+                                const LawContext<S, N>& ctx, const EquivalentControl<S, N>& eq,
+                                const DiscreteStateSpace<S, N, 1, 1>& m, S s, std::string_view who) {
+  { R::template term<S, N>::check(p, s, who) } noexcept -> std::same_as<Status>;
+  { R::template term<S, N>::from_checked(p, m, eq, s) } noexcept;
+  { t.step(s, ctx, s, eq) } noexcept -> std::same_as<S>;
+  t.reset();
+  { R::template term<S, N>::stateless } -> std::convertible_to<bool>;
+};
+
+/// Fixed gain: w = K ψ(S).
+template <SwitchingFunction Psi = Sign>
+struct FixedGainReaching {
+  template <Scalar S, int N>
+  class term {
+   public:
+    using Params = SwitchingParams<S>;
+    static constexpr bool stateless = true;
+
+    [[nodiscard]] static Status check(const Params& p, S /*sample_time*/, std::string_view who) noexcept {
+      return FixedGainSwitching<S, Psi>::check(p, who);
+    }
+    [[nodiscard]] static term from_checked(const Params& p, const DiscreteStateSpace<S, N, 1, 1>& /*model*/,
+                                           const EquivalentControl<S, N>& /*eq*/, S direction) noexcept {
+      return term(FixedGainSwitching<S, Psi>::from_checked(p, direction));
+    }
+    [[nodiscard, gnu::always_inline]] S step(S s, const LawContext<S, N>& /*ctx*/, S /*ueq*/,
+                                             const EquivalentControl<S, N>& /*eq*/) noexcept {
+      return sw_.term(s);
+    }
+    void reset() noexcept {}
+    [[nodiscard]] const FixedGainSwitching<S, Psi>& switching() const noexcept { return sw_; }
+
+   private:
+    explicit term(const FixedGainSwitching<S, Psi>& sw) noexcept : sw_(sw) {}
+    FixedGainSwitching<S, Psi> sw_;
+  };
+};
+
+/// U = Ueq(x̂, r) + sgn(d) w(S(e)) with the switching term of `Reaching`; models `ControlLaw`.
+template <Scalar S, int N, class Reaching, int Order = 2>
+  requires ReachingTerm<Reaching, S, N>
+class BasicSlidingModeLaw {
  public:
   using scalar_type = S;
   static constexpr int state_dim = N;
   static constexpr bool needs_current_estimate = false;
   using Model = DiscreteStateSpace<S, N, 1, 1>;
-  using Params = SlidingModeParams<S>;
+  using Term = typename Reaching::template term<S, N>;
+  using Surface = SlidingSurface<S, Order>;
+  using Params = SlidingModeParams<S, typename Term::Params>;
 
-  [[nodiscard]] static Result<SlidingModeLaw> make(const Model& model, const Params& p) noexcept {
+  [[nodiscard]] static Result<BasicSlidingModeLaw> make(const Model& model, const Params& p) noexcept {
     if (p.surface.sample_time != model.sample_time())
-      return make_error(ErrorCode::invalid_argument, "SlidingModeLaw: surface.sample_time = ",
-                        p.surface.sample_time, " differs from the model's sample_time = ", model.sample_time());
-    auto surface = SlidingSurface<S>::make(p.surface);
+      return make_error(ErrorCode::invalid_argument, law_name(), ": surface.sample_time = ", p.surface.sample_time,
+                        " differs from the model's sample_time = ", model.sample_time());
+    auto surface = Surface::make(p.surface);
     if (!surface) return surface.error();
-    MAGCTL_TRY(FixedGainSwitching<S>::check(p.switching, "SlidingModeLaw"));
+    MAGCTL_TRY(Term::check(p.switching, model.sample_time(), law_name()));
     auto eq = EquivalentControl<S, N>::make(model);
     if (!eq) return eq.error();
-    return SlidingModeLaw(p, *surface, *eq);
+    const S direction = eq->input_gain() < S(0) ? S(-1) : S(1);
+    return BasicSlidingModeLaw(p, *surface, *eq, Term::from_checked(p.switching, model, *eq, direction), direction,
+                               model);
   }
 
-  /// Requested command for this sample (see the file comment for the timing).
-  S step(const LawContext<S, N>& ctx) noexcept {
-    if (ctx.error_valid) surface_.update(ctx.error, ctx.integrate);
-    ueq_ = eq_.compute(ctx.reference, ctx.estimate);
-    switching_ = direction_ * switch_.term(surface_.value());
-    return ueq_ + switching_;
+  /// Requested command for this sample (see the file comment for the timing). The caller
+  /// (`ObserverController`) has checked the error: `ctx.error` is finite when `ctx.error_valid`.
+  [[gnu::always_inline]] S step(const LawContext<S, N>& ctx) noexcept {
+    if (ctx.error_valid) surface_.update_finite(ctx.error, ctx.integrate);
+    const S ueq = eq_.compute(ctx.reference, ctx.estimate);
+    const S w = term_.step(surface_.value(), ctx, ueq, eq_);
+    ueq_ = ueq;
+    return ueq + w;
   }
 
-  /// Replaces K, ψ and φ if they are valid; otherwise changes nothing.
-  [[nodiscard]] Status set_switching(const SwitchingParams<S>& sp) noexcept {
-    auto sw = FixedGainSwitching<S>::make(sp);
-    if (!sw) return sw.error();
-    switch_ = *sw;
+  /// Replaces the switching parameters if they are valid; otherwise changes nothing.
+  /// (Stateless terms only: a stateful term would restart.)
+  [[nodiscard]] Status set_switching(const typename Term::Params& sp) noexcept
+    requires Term::stateless
+  {
+    MAGCTL_TRY(Term::check(sp, p_.surface.sample_time, law_name()));
+    term_ = Term::from_checked(sp, model_, eq_, direction_);
     p_.switching = sp;
     return {};
   }
 
   void reset() noexcept {
     surface_.reset();
-    ueq_ = switching_ = S(0);
+    term_.reset();
+    ueq_ = S(0);
   }
 
   [[nodiscard]] int horizon() const noexcept { return eq_.horizon(); }
-  [[nodiscard]] const SlidingSurface<S>& surface() const noexcept { return surface_; }
+  [[nodiscard]] const Surface& surface() const noexcept { return surface_; }
   [[nodiscard]] const EquivalentControl<S, N>& equivalent_control() const noexcept { return eq_; }
-  /// Ueq of the last step.
+  /// The switching term (its gain, layer or integral state for logging).
+  [[nodiscard]] const Term& switching() const noexcept { return term_; }
+  /// Ueq of the last step (the switching term is the controller's request minus it).
   [[nodiscard]] S last_equivalent_control() const noexcept { return ueq_; }
-  /// sgn(d) K ψ(S) of the last step.
-  [[nodiscard]] S last_switching_term() const noexcept { return switching_; }
+  /// The nominal model's state and Um of the last step (variable gain with `NominalModel`).
+  [[nodiscard]] const auto& nominal_state() const noexcept
+    requires requires(const Term& t) { t.nominal_state(); }
+  {
+    return term_.nominal_state();
+  }
+  [[nodiscard]] S last_nominal_control() const noexcept
+    requires requires(const Term& t) { t.last_nominal_control(); }
+  {
+    return term_.last_nominal_control();
+  }
+  /// The super-twisting term (its integral state v).
+  [[nodiscard]] const auto& twisting() const noexcept
+    requires requires(const Term& t) { t.twisting(); }
+  {
+    return term_.twisting();
+  }
   [[nodiscard]] const Params& params() const noexcept { return p_; }
 
  private:
-  SlidingModeLaw(const Params& p, const SlidingSurface<S>& s, const EquivalentControl<S, N>& eq) noexcept
-      : p_(p), surface_(s), eq_(eq), switch_(FixedGainSwitching<S>::make(p.switching).value()),
-        direction_(eq.input_gain() < S(0) ? S(-1) : S(1)) {}
+  BasicSlidingModeLaw(const Params& p, const Surface& s, const EquivalentControl<S, N>& eq, const Term& t,
+                      S direction, const Model& model) noexcept
+      : p_(p), model_(model), eq_(eq), direction_(direction), surface_(s), term_(t) {}
 
+  static constexpr const char* law_name() noexcept {
+    if constexpr (requires { Reaching::law_name; }) {
+      return Reaching::law_name;
+    } else {
+      return "SlidingModeLaw";
+    }
+  }
+
+  // parameters and derived coefficients
   Params p_;
-  SlidingSurface<S> surface_;
+  Model model_;
   EquivalentControl<S, N> eq_;
-  FixedGainSwitching<S> switch_;
   S direction_;
+  // state
+  Surface surface_;
+  Term term_;
   S ueq_ = S(0);
-  S switching_ = S(0);
 };
+
+/// The fixed-gain law U = Ueq + sgn(d) K ψ(S) (thesis eq. 4.15 with ψ = sgn).
+template <Scalar S, int N, SwitchingFunction Psi = Sign, int Order = 2>
+using SlidingModeLaw = BasicSlidingModeLaw<S, N, FixedGainReaching<Psi>, Order>;
 
 }  // namespace magctl

@@ -36,14 +36,20 @@
 /// | S      | scalar | surface value (output of `update`)              |
 /// | λ      | scalar | bandwidth of the error dynamics on S = 0, 1/s   |
 /// | τ      | scalar | derivative filter time constant, s              |
-/// | state  | 5      | e(k−1), ė, ë, I, S                              |
+/// | n      | —      | `Order`, a template parameter (1, 2 or 3)        |
+/// | state  | 5      | e(k−1), ė, ë, I, S (`State`)                    |
+///
+/// The order n is the relative degree the surface is built for — a design-time fact — so it
+/// is a template parameter: ë is computed only by `SlidingSurface<S, 3>`. The integration rule
+/// and `integral` are values: they only set the weights, computed once.
 ///
 /// Per-sample fault handling: a non-finite e leaves the state untouched, returns the last S
 /// and raises `Fault::non_finite_input` for that sample. `update(e, false)` holds the integral
 /// (conditional integration, used by controllers while their output is clipped).
 ///
-/// `update` is O(1), `noexcept`, allocation-free; `make` validates λ > 0, n ∈ {1, 2, 3},
-/// τ ≥ 0 with a < 1, T > 0, all finite.
+/// `update` is O(1), `noexcept`, allocation-free; `make` validates λ > 0, τ ≥ 0 with a < 1,
+/// T > 0, all finite; n ∈ {1, 2, 3} is checked at compile time. `update_finite` is `update`
+/// for a caller that has already checked e (a composed law): no test, no fault flag.
 
 #include <array>
 
@@ -60,27 +66,38 @@ enum class Integration { trapezoid, rectangle };
 template <Scalar S>
 struct SlidingSurfaceParams {
   S lambda = S(10);                   ///< λ > 0, 1/s (thesis experiments: 10 and 8)
-  int order = 2;                      ///< n ∈ {1, 2, 3}: the relative degree the surface is built for
   bool integral = true;               ///< true: S = (d/dt + λ)^n ∫e (thesis eq. 4.9 for n = 2)
   S derivative_time_constant = S(0);  ///< τ ≥ 0, s; 0 is the thesis's plain difference
   Integration integration = Integration::trapezoid;
   S sample_time = S(0.00025);         ///< T > 0, s (the thesis's 4 kHz)
 };
 
+/// The surface's state, visible for logging; `reset` restores it.
 template <Scalar S>
+struct SlidingSurfaceState {
+  bool started = false;  ///< a finite e has been folded in since the last reset
+  S e_prev = S(0);       ///< e(k−1), the last finite error
+  S d1 = S(0);           ///< ė
+  S d2 = S(0);           ///< ë (n = 3 only)
+  S integral = S(0);     ///< ∫e dt
+  S s = S(0);            ///< S(k)
+};
+
+template <Scalar S, int Order = 2>
 class SlidingSurface {
+  static_assert(Order >= 1 && Order <= 3, "SlidingSurface: Order (the relative degree n) must be 1, 2 or 3");
+
  public:
   using scalar_type = S;
   using Params = SlidingSurfaceParams<S>;
+  using State = SlidingSurfaceState<S>;
+  static constexpr int order = Order;
 
   /// Validates the parameters; the error names the parameter and the rule.
   [[nodiscard]] static Result<SlidingSurface> make(const Params& p) noexcept {
     if (!is_finite(p.lambda) || !(p.lambda > S(0)))
       return make_error(ErrorCode::invalid_argument, "SlidingSurface: lambda = ", p.lambda,
                         " must be finite and > 0");
-    if (p.order < 1 || p.order > 3)
-      return make_error(ErrorCode::invalid_argument, "SlidingSurface: order = ", p.order,
-                        " must be 1, 2 or 3");
     if (!is_finite(p.sample_time) || !(p.sample_time > S(0)))
       return make_error(ErrorCode::invalid_argument, "SlidingSurface: sample_time = ", p.sample_time,
                         " must be finite and > 0");
@@ -99,70 +116,89 @@ class SlidingSurface {
   }
 
   /// Folds in e(k) and returns S(k). `integrate = false` holds the integral this sample.
+  /// A non-finite e leaves the state untouched and raises `Fault::non_finite_input`.
   S update(S e, bool integrate = true) noexcept {
     if (!is_finite(e)) {
       faults_ = Fault::non_finite_input;
-      return s_;
+      return st_.s;
     }
     faults_ = Fault::none;
-    if (!started_) {
-      started_ = true;
-      d1_ = S(0);
-      d2_ = S(0);
-      integral_ = (integrate && p_.integration == Integration::rectangle) ? p_.sample_time * e : S(0);
+    return update_finite(e, integrate);
+  }
+
+  /// `update` for a finite e (the caller's check): no test, no fault flag.
+  [[gnu::always_inline]] S update_finite(S e, bool integrate) noexcept {
+    if (!st_.started) [[unlikely]] {
+      st_.started = true;
+      st_.d1 = S(0);
+      st_.d2 = S(0);
+      st_.integral = integrate ? k_.w_first * e : S(0);
     } else {
-      const S d1 = pole_ * d1_ + gain_ * (e - e_prev_);
-      if (p_.order == 3) d2_ = pole_ * d2_ + gain_ * (d1 - d1_);
-      d1_ = d1;
-      if (integrate) integral_ += w_now_ * e + w_prev_ * e_prev_;
+      const S d1 = k_.pole * st_.d1 + k_.gain * (e - st_.e_prev);
+      if constexpr (Order == 3) st_.d2 = k_.pole * st_.d2 + k_.gain * (d1 - st_.d1);
+      st_.d1 = d1;
+      if (integrate) st_.integral += k_.w_now * e + k_.w_prev * st_.e_prev;
     }
-    e_prev_ = e;
-    s_ = c_int_ * integral_ + c_e_ * e + c_d1_ * d1_ + c_d2_ * d2_;  // c_d2_ = 0 unless n = 3
-    return s_;
+    st_.e_prev = e;
+    S s = k_.c_int * st_.integral + k_.c_e * e + k_.c_d1 * st_.d1;
+    if constexpr (Order == 3) s += k_.c_d2 * st_.d2;
+    st_.s = s;
+    return s;
   }
 
   /// Back to the state before the first sample.
   void reset() noexcept {
-    started_ = false;
-    e_prev_ = d1_ = d2_ = integral_ = s_ = S(0);
+    st_ = State{};
     faults_ = Fault::none;
   }
 
   /// S(k) from the last `update` (0 before the first).
-  [[nodiscard]] S value() const noexcept { return s_; }
+  [[nodiscard]] S value() const noexcept { return st_.s; }
   /// The last finite e.
-  [[nodiscard]] S error() const noexcept { return e_prev_; }
+  [[nodiscard]] S error() const noexcept { return st_.e_prev; }
   /// The filtered first derivative ė.
-  [[nodiscard]] S error_rate() const noexcept { return d1_; }
+  [[nodiscard]] S error_rate() const noexcept { return st_.d1; }
   /// The filtered second derivative ë (computed for n = 3 only; 0 otherwise).
-  [[nodiscard]] S error_acceleration() const noexcept { return d2_; }
+  [[nodiscard]] S error_acceleration() const noexcept { return st_.d2; }
   /// ∫e dt.
-  [[nodiscard]] S integral() const noexcept { return integral_; }
-  /// Flags raised by the last `update`.
+  [[nodiscard]] S integral() const noexcept { return st_.integral; }
+  /// Flags raised by the last `update` (`update_finite` raises none).
   [[nodiscard]] Fault faults() const noexcept { return faults_; }
   [[nodiscard]] const Params& params() const noexcept { return p_; }
+  [[nodiscard]] const State& state() const noexcept { return st_; }
 
   /// The weights of S = w_I ∫e + w_0 e + w_1 ė + w_2 ë (binomial in λ; 0 where absent).
-  [[nodiscard]] std::array<S, 4> weights() const noexcept { return {c_int_, c_e_, c_d1_, c_d2_}; }
+  [[nodiscard]] std::array<S, 4> weights() const noexcept { return {k_.c_int, k_.c_e, k_.c_d1, k_.c_d2}; }
 
   /// ∂S(k)/∂e(k): how much S moves per unit of the newest error sample, once started
   /// (w_0 + w_1 b + w_2 b² + w_I c, with b = 1/(τ + T) and c = T/2 or T). A control that
   /// reaches e(k) directly (feedthrough D ≠ 0) moves S by this gain times D per volt.
   [[nodiscard]] S error_gain() const noexcept {
-    return c_e_ + c_d1_ * gain_ + c_d2_ * gain_ * gain_ + c_int_ * w_now_;
+    return k_.c_e + k_.c_d1 * k_.gain + k_.c_d2 * k_.gain * k_.gain + k_.c_int * k_.w_now;
   }
 
  private:
-  explicit SlidingSurface(const Params& p) noexcept : p_(p) {
+  /// Derived once from the parameters.
+  struct Coeffs {
+    S pole, gain;               // derivative filter a, b
+    S w_now, w_prev, w_first;   // integration weights; w_first: I after the first sample / e
+    S c_int, c_e, c_d1, c_d2;   // the surface's weights
+  };
+
+  explicit SlidingSurface(const Params& p) noexcept : p_(p), k_(coeffs(p)) {}
+
+  static Coeffs coeffs(const Params& p) noexcept {
+    Coeffs k{};
     const S tau = p.derivative_time_constant;
-    pole_ = tau / (tau + p.sample_time);
-    gain_ = S(1) / (tau + p.sample_time);
+    k.pole = tau / (tau + p.sample_time);
+    k.gain = S(1) / (tau + p.sample_time);
     const bool trap = p.integration == Integration::trapezoid;
-    w_now_ = trap ? p.sample_time / S(2) : p.sample_time;
-    w_prev_ = trap ? p.sample_time / S(2) : S(0);
+    k.w_now = trap ? p.sample_time / S(2) : p.sample_time;
+    k.w_prev = trap ? p.sample_time / S(2) : S(0);
+    k.w_first = trap ? S(0) : p.sample_time;
     // Binomial expansion of (D + λ)^m, m = n (integral) or n − 1; the powers of D start at −1
     // (the integral) when integral is set, at 0 otherwise.
-    const int m = p.integral ? p.order : p.order - 1;
+    const int m = p.integral ? Order : Order - 1;
     std::array<S, 4> w{};  // w[i]: weight of D^i, i = 0..m, binomial(m, i) λ^(m−i)
     S binom = S(1);
     for (int i = 0; i <= m; ++i) {
@@ -172,24 +208,22 @@ class SlidingSurface {
       binom = binom * S(m - i) / S(i + 1);
     }
     if (p.integral) {
-      c_int_ = w[0];
-      c_e_ = w[1];
-      c_d1_ = w[2];
-      c_d2_ = w[3];
+      k.c_int = w[0];
+      k.c_e = w[1];
+      k.c_d1 = w[2];
+      k.c_d2 = w[3];
     } else {
-      c_int_ = S(0);
-      c_e_ = w[0];
-      c_d1_ = w[1];
-      c_d2_ = w[2];
+      k.c_int = S(0);
+      k.c_e = w[0];
+      k.c_d1 = w[1];
+      k.c_d2 = w[2];
     }
+    return k;
   }
 
   Params p_;
-  S pole_ = S(0), gain_ = S(0), w_now_ = S(0), w_prev_ = S(0);
-  S c_int_ = S(0), c_e_ = S(0), c_d1_ = S(0), c_d2_ = S(0);
-  // state
-  bool started_ = false;
-  S e_prev_ = S(0), d1_ = S(0), d2_ = S(0), integral_ = S(0), s_ = S(0);
+  Coeffs k_;
+  State st_{};
   Fault faults_ = Fault::none;
 };
 

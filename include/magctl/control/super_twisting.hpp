@@ -38,8 +38,11 @@
 #include <cmath>
 #include <limits>
 
+#include <string_view>
+
 #include "magctl/control/control_law.hpp"
 #include "magctl/control/equivalent_control.hpp"
+#include "magctl/control/sliding_mode.hpp"
 #include "magctl/control/sliding_surface.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
@@ -69,7 +72,7 @@ class SuperTwisting {
     return SuperTwisting(p);
   }
 
-  [[nodiscard]] static Status check(const Params& p, const char* who) noexcept {
+  [[nodiscard]] static Status check(const Params& p, std::string_view who) noexcept {
     if (!is_finite(p.k1) || !(p.k1 > S(0)))
       return make_error(ErrorCode::invalid_argument, who, ": k1 = ", p.k1, " must be finite and > 0");
     if (!is_finite(p.k2) || !(p.k2 > S(0)))
@@ -97,7 +100,7 @@ class SuperTwisting {
   }
 
   /// w(k) from S(k); advances v unless `integrate` is false.
-  S step(S s, bool integrate = true) noexcept {
+  [[gnu::always_inline]] S step(S s, bool integrate = true) noexcept {
     const S sg = sign(s);
     const S w = k1_ * std::sqrt(std::abs(s)) * sg + v_;
     if (integrate) v_ = clamp(v_ + tk2_ * sg, -vmax_, vmax_);
@@ -119,72 +122,49 @@ class SuperTwisting {
   S v_ = S(0);
 };
 
-template <Scalar S>
-struct SuperTwistingLawParams {
-  SlidingSurfaceParams<S> surface{};  ///< sample_time must equal the model's
-  S k1 = S(1);
-  S k2 = S(1);
-  S integrator_limit = std::numeric_limits<S>::infinity();
-  S perturbation_bound = S(0);
+/// The super-twisting policy of `BasicSlidingModeLaw`: w = k1 √|S| sgn S + v.
+struct SuperTwistingReaching {
+  static constexpr const char* law_name = "SuperTwistingLaw";
+
+  template <Scalar S, int N>
+  class term {
+   public:
+    using Params = SuperTwistingParams<S>;
+    static constexpr bool stateless = false;
+
+    [[nodiscard]] static Status check(const Params& p, S sample_time, std::string_view who) noexcept {
+      if (p.sample_time != sample_time)
+        return make_error(ErrorCode::invalid_argument, who, ": switching.sample_time = ", p.sample_time,
+                          " differs from the model's sample_time = ", sample_time);
+      return SuperTwisting<S>::check(p, who);
+    }
+    [[nodiscard]] static term from_checked(const Params& p, const DiscreteStateSpace<S, N, 1, 1>& /*model*/,
+                                           const EquivalentControl<S, N>& /*eq*/, S direction) noexcept {
+      return term(SuperTwisting<S>::make(p).value(), direction);
+    }
+    /// sgn(d) w(S). No new error means no new S: the integral state must not advance on a stale S.
+    [[gnu::always_inline]] S step(S s, const LawContext<S, N>& ctx, S /*ueq*/,
+                                  const EquivalentControl<S, N>& /*eq*/) noexcept {
+      return direction_ * sta_.step(s, ctx.integrate && ctx.error_valid);
+    }
+    void reset() noexcept { sta_.reset(); }
+    /// The integral state v(k+1).
+    [[nodiscard]] S integral_state() const noexcept { return sta_.integral_state(); }
+    [[nodiscard]] const SuperTwisting<S>& twisting() const noexcept { return sta_; }
+
+   private:
+    term(const SuperTwisting<S>& sta, S direction) noexcept : sta_(sta), direction_(direction) {}
+    SuperTwisting<S> sta_;
+    S direction_;
+  };
 };
+
+/// Parameters of the super-twisting law (switching.sample_time must equal the model's).
+template <Scalar S>
+using SuperTwistingLawParams = SlidingModeParams<S, SuperTwistingParams<S>>;
 
 /// U = Ueq + sgn(d) w(S); models `ControlLaw`.
-template <Scalar S, int N>
-class SuperTwistingLaw {
- public:
-  using scalar_type = S;
-  static constexpr int state_dim = N;
-  static constexpr bool needs_current_estimate = false;
-  using Model = DiscreteStateSpace<S, N, 1, 1>;
-  using Params = SuperTwistingLawParams<S>;
-
-  [[nodiscard]] static Result<SuperTwistingLaw> make(const Model& model, const Params& p) noexcept {
-    if (p.surface.sample_time != model.sample_time())
-      return make_error(ErrorCode::invalid_argument, "SuperTwistingLaw: surface.sample_time = ",
-                        p.surface.sample_time, " differs from the model's sample_time = ", model.sample_time());
-    auto surface = SlidingSurface<S>::make(p.surface);
-    if (!surface) return surface.error();
-    const SuperTwistingParams<S> sp{p.k1, p.k2, p.integrator_limit, p.perturbation_bound, model.sample_time()};
-    MAGCTL_TRY(SuperTwisting<S>::check(sp, "SuperTwistingLaw"));
-    auto eq = EquivalentControl<S, N>::make(model);
-    if (!eq) return eq.error();
-    return SuperTwistingLaw(p, *surface, SuperTwisting<S>::make(sp).value(), *eq);
-  }
-
-  S step(const LawContext<S, N>& ctx) noexcept {
-    if (ctx.error_valid) surface_.update(ctx.error, ctx.integrate);
-    ueq_ = eq_.compute(ctx.reference, ctx.estimate);
-    // No new error means no new S: the integral state must not advance on a stale S.
-    switching_ = direction_ * sta_.step(surface_.value(), ctx.integrate && ctx.error_valid);
-    return ueq_ + switching_;
-  }
-
-  void reset() noexcept {
-    surface_.reset();
-    sta_.reset();
-    ueq_ = switching_ = S(0);
-  }
-
-  [[nodiscard]] int horizon() const noexcept { return eq_.horizon(); }
-  [[nodiscard]] const SlidingSurface<S>& surface() const noexcept { return surface_; }
-  [[nodiscard]] const SuperTwisting<S>& twisting() const noexcept { return sta_; }
-  [[nodiscard]] const EquivalentControl<S, N>& equivalent_control() const noexcept { return eq_; }
-  [[nodiscard]] S last_equivalent_control() const noexcept { return ueq_; }
-  [[nodiscard]] S last_switching_term() const noexcept { return switching_; }
-  [[nodiscard]] const Params& params() const noexcept { return p_; }
-
- private:
-  SuperTwistingLaw(const Params& p, const SlidingSurface<S>& s, const SuperTwisting<S>& sta,
-                   const EquivalentControl<S, N>& eq) noexcept
-      : p_(p), surface_(s), sta_(sta), eq_(eq), direction_(eq.input_gain() < S(0) ? S(-1) : S(1)) {}
-
-  Params p_;
-  SlidingSurface<S> surface_;
-  SuperTwisting<S> sta_;
-  EquivalentControl<S, N> eq_;
-  S direction_;
-  S ueq_ = S(0);
-  S switching_ = S(0);
-};
+template <Scalar S, int N, int Order = 2>
+using SuperTwistingLaw = BasicSlidingModeLaw<S, N, SuperTwistingReaching, Order>;
 
 }  // namespace magctl

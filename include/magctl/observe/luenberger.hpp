@@ -67,6 +67,20 @@
 /// `estimate()` is the prior x̄(k) — loop-free by construction (the same information as a
 /// predictor with gain A M). `estimate_uses_current_measurement()` says which case applies.
 ///
+/// ## Form and fused step
+/// The form is a design-time choice, a template parameter: `LuenbergerObserver<S, N>` is the
+/// predictor, `LuenbergerObserver<S, N, ObserverForm::current>` the current estimator. The
+/// predictor's time update is computed from coefficients derived once,
+///
+///     x̂(k+1|k) = F x̂(k|k−1) + G u(k) + L y(k),   F = A − L C,  G = B − L D
+///
+/// (algebraically the innovation form above), in `predict`, in `step` and in `advance`, so
+/// that `step(u, y)` and `correct(y); predict(u)` give the same bits. `advance(u, y, y_valid)`
+/// is the composed controllers' entry: one whole sample whose u the caller guarantees finite
+/// and whose y it has already tested (`y_valid`), with no test and no fault flag of its own.
+/// `innovation()` is that of the last `correct`/`predict` pair (`step` and `advance` do not
+/// compute it).
+///
 /// ## Faults
 /// A non-finite y(k) is dropped (the sample is a pure model prediction, as when no measurement
 /// arrives); a non-finite u(k) skips the time update (the estimate is held for that sample).
@@ -132,161 +146,229 @@ template <Scalar S, int N>
 
 }  // namespace detail::obs
 
-/// Luenberger observer of a SISO discrete plant; models the `Observer` concept.
+/// The observer's state, visible for logging; `reset` restores it.
 template <Scalar S, int N>
+struct LuenbergerState {
+  Vec<S, N> prior = Vec<S, N>::Zero();      ///< x̂(k|k−1): the predictor's state, the current form's x̄(k)
+  Vec<S, N> posterior = Vec<S, N>::Zero();  ///< x̂(k|k): current form only (equals prior in the predictor)
+  S innovation = S(0);  ///< of the last correct/predict pair
+  S y = S(0);           ///< y(k) of a pending correct()
+  bool measured = false;   ///< a finite y(k) was folded in this sample
+  bool in_sample = false;  ///< correct() called, predict() pending
+};
+
+/// Luenberger observer of a SISO discrete plant; models the `Observer` concept.
+template <Scalar S, int N, ObserverForm Form = ObserverForm::predictor>
 class LuenbergerObserver {
   static_assert(N >= 1, "an observer needs at least one state");
+  static constexpr bool predictor = Form == ObserverForm::predictor;
 
  public:
   using scalar_type = S;
   static constexpr int state_dim = N;
+  static constexpr ObserverForm form_type = Form;
   using Model = DiscreteStateSpace<S, N, 1, 1>;
-  using State = Vec<S, N>;
+  using Vector = Vec<S, N>;
+  using State = LuenbergerState<S, N>;
 
   /// An observer of `plant` with gain L (predictor) or M (current), starting from x̂ = 0.
   /// Refuses a non-finite gain (`non_finite`) and error dynamics that do not converge
   /// (`unstable`, naming the spectral radius).
-  [[nodiscard]] static Result<LuenbergerObserver> make(const Model& plant, const State& gain,
-                                                       ObserverForm form = ObserverForm::predictor) noexcept {
-    auto rho = validate_gain(plant, gain, form);
+  [[nodiscard]] static Result<LuenbergerObserver> make(const Model& plant, const Vector& gain) noexcept {
+    auto rho = validate_gain(plant, gain);
     if (!rho.ok()) return rho.error();
-    return LuenbergerObserver(plant, gain, form, *rho);
+    return LuenbergerObserver(plant, gain, *rho);
   }
 
   /// Measurement update with y(k). See the protocol in the file comment.
   void correct(S y) noexcept {
     faults_ = Fault::none;
-    in_sample_ = true;
+    st_.in_sample = true;
     if (!is_finite(y)) {
       faults_ |= Fault::non_finite_input;
-      measured_ = false;
-      if (form_ == ObserverForm::current) posterior_ = prior_;
+      st_.measured = false;
+      if constexpr (!predictor) st_.posterior = st_.prior;
       return;
     }
-    measured_ = true;
-    innovation_ = y - model_.C().row(0).dot(prior_);  // D u(k) is subtracted in predict()
-    if (form_ == ObserverForm::current) {
+    st_.measured = true;
+    st_.y = y;
+    st_.innovation = y - model_.C().row(0).dot(st_.prior);  // D u(k) is subtracted in predict()
+    if constexpr (!predictor) {
       if (feedthrough_) {
-        posterior_ = prior_;  // x̂(k|k) needs u(k): completed in predict()
+        st_.posterior = st_.prior;  // x̂(k|k) needs u(k): completed in predict()
       } else {
-        posterior_.noalias() = prior_ + gain_ * innovation_;
+        st_.posterior.noalias() = st_.prior + gain_ * st_.innovation;
       }
     }
   }
 
   /// Time update with the applied input u(k); completes sample k.
   void predict(S u) noexcept {
-    if (!in_sample_) {  // no correct() this sample: a model-only prediction
+    if (!st_.in_sample) {  // no correct() this sample: a model-only prediction
       faults_ = Fault::none;
-      measured_ = false;
-      if (form_ == ObserverForm::current) posterior_ = prior_;
+      st_.measured = false;
+      if constexpr (!predictor) st_.posterior = st_.prior;
     }
-    in_sample_ = false;
+    st_.in_sample = false;
     if (!is_finite(u)) {
       faults_ |= Fault::non_finite_input;
-      measured_ = false;
-      innovation_ = S(0);
-      return;  // hold: prior_ (and posterior_) keep their values
+      st_.measured = false;
+      st_.innovation = S(0);
+      return;  // hold: prior (and posterior) keep their values
     }
-    const S d = model_.D()(0, 0);
-    if (measured_) {
-      innovation_ -= d * u;
+    const bool measured = st_.measured;
+    st_.measured = false;
+    if (measured) {
+      st_.innovation -= model_.D()(0, 0) * u;
     } else {
-      innovation_ = S(0);
+      st_.innovation = S(0);
     }
-    measured_ = false;
-    State next;
-    if (form_ == ObserverForm::predictor) {
-      next.noalias() = model_.A() * prior_;
-      next += model_.B().col(0) * u + gain_ * innovation_;
+    if constexpr (predictor) {
+      time_update(u, st_.y, measured);
     } else {
-      if (feedthrough_) posterior_.noalias() = prior_ + gain_ * innovation_;
-      next.noalias() = model_.A() * posterior_;
-      next += model_.B().col(0) * u;
+      if (feedthrough_ && measured) st_.posterior.noalias() = st_.prior + gain_ * st_.innovation;
+      time_update(u, st_.y, measured);
     }
-    prior_ = next;
   }
 
-  /// One whole sample with u(k) and y(k) of the same k: `correct(y); predict(u);`.
+  /// One whole sample with u(k) and y(k) of the same k: `correct(y); predict(u);` (the same
+  /// state, bit for bit; `innovation()` is not computed).
   void step(S u, S y) noexcept {
-    correct(y);
-    predict(u);
+    if constexpr (predictor) {
+      faults_ = Fault::none;
+      st_.in_sample = false;
+      st_.measured = false;
+      if (!is_finite(u)) {
+        faults_ = Fault::non_finite_input;
+        st_.innovation = S(0);
+        return;
+      }
+      const bool y_ok = is_finite(y);
+      if (!y_ok) faults_ = Fault::non_finite_input;
+      time_update(u, y, y_ok);
+    } else {
+      correct(y);
+      predict(u);
+    }
+  }
+
+  /// One whole sample for a composed controller: u(k) must be finite, y(k) is used only if
+  /// `y_valid`. No test, no fault flag (the caller gathers them).
+  [[gnu::always_inline]] void advance(S u, S y, bool y_valid) noexcept {
+    if constexpr (!predictor) {
+      if (y_valid) {
+        const S innovation = y - model_.C().row(0).dot(st_.prior) - model_.D()(0, 0) * u;
+        st_.posterior.noalias() = st_.prior + gain_ * innovation;
+      } else {
+        st_.posterior = st_.prior;
+      }
+    }
+    time_update(u, y, y_valid);
   }
 
   /// The state estimate (see the table in the file comment).
-  [[nodiscard]] const State& estimate() const noexcept {
-    return form_ == ObserverForm::predictor ? prior_ : posterior_;
+  [[nodiscard]] const Vector& estimate() const noexcept {
+    if constexpr (predictor) {
+      return st_.prior;
+    } else {
+      return st_.posterior;
+    }
   }
   /// x̂(k+1|k) after `predict`; x̂(k|k−1) between `correct` and `predict`.
-  [[nodiscard]] const State& prediction() const noexcept { return prior_; }
-  /// y(k) − C x̂(k|k−1) − D u(k) of the last completed sample (0 if it had no usable measurement).
-  [[nodiscard]] S innovation() const noexcept { return innovation_; }
+  [[nodiscard]] const Vector& prediction() const noexcept { return st_.prior; }
+  /// y(k) − C x̂(k|k−1) − D u(k) of the last correct/predict pair (0 if it had no usable measurement).
+  [[nodiscard]] S innovation() const noexcept { return st_.innovation; }
   /// True if `estimate()` after `correct(y(k))` already uses y(k) (current form with D = 0).
-  [[nodiscard]] bool estimate_uses_current_measurement() const noexcept {
-    return form_ == ObserverForm::current && !feedthrough_;
-  }
+  [[nodiscard]] bool estimate_uses_current_measurement() const noexcept { return !predictor && !feedthrough_; }
   /// Faults raised during the current (or last) sample.
   [[nodiscard]] Fault faults() const noexcept { return faults_; }
 
   [[nodiscard]] const Model& model() const noexcept { return model_; }
-  [[nodiscard]] const State& gain() const noexcept { return gain_; }
-  [[nodiscard]] ObserverForm form() const noexcept { return form_; }
+  [[nodiscard]] const Vector& gain() const noexcept { return gain_; }
+  [[nodiscard]] static constexpr ObserverForm form() noexcept { return Form; }
   /// Spectral radius of the error dynamics (A − L C or A − M C A), < 1.
   [[nodiscard]] S error_spectral_radius() const noexcept { return rho_; }
+  [[nodiscard]] const State& state() const noexcept { return st_; }
 
   /// Back to the estimate `x0` (x̂(0|−1) = x̄(0) = x0) with no sample pending. A non-finite
   /// `x0` resets to zero and raises `Fault::non_finite_input`.
-  void reset(const State& x0 = State::Zero()) noexcept {
+  void reset(const Vector& x0 = Vector::Zero()) noexcept {
     faults_ = Fault::none;
+    st_ = State{};
     if (is_finite(x0)) {
-      prior_ = x0;
+      st_.prior = x0;
     } else {
-      prior_.setZero();
+      st_.prior.setZero();
       faults_ = Fault::non_finite_input;
     }
-    posterior_ = prior_;
-    innovation_ = S(0);
-    measured_ = false;
-    in_sample_ = false;
+    st_.posterior = st_.prior;
   }
 
   /// Replaces the gain (state kept: bumpless), validated as in `make`; on error nothing changes.
-  [[nodiscard]] Status set_gain(const State& gain) noexcept {
-    auto rho = validate_gain(model_, gain, form_);
+  [[nodiscard]] Status set_gain(const Vector& gain) noexcept {
+    auto rho = validate_gain(model_, gain);
     if (!rho.ok()) return rho.error();
     gain_ = gain;
     rho_ = *rho;
+    derive();
     return {};
   }
 
  private:
-  LuenbergerObserver(const Model& plant, const State& gain, ObserverForm form, S rho) noexcept
-      : model_(plant), gain_(gain), form_(form), feedthrough_(plant.D()(0, 0) != S(0)), rho_(rho) {
+  LuenbergerObserver(const Model& plant, const Vector& gain, S rho) noexcept
+      : model_(plant), gain_(gain), feedthrough_(plant.D()(0, 0) != S(0)), rho_(rho) {
+    derive();
     reset();
   }
 
-  [[nodiscard]] static Result<S> validate_gain(const Model& plant, const State& gain, ObserverForm form) noexcept {
+  void derive() noexcept {
+    if constexpr (predictor) {
+      f_ = model_.A();
+      f_.noalias() -= gain_ * model_.C();
+      g_ = model_.B().col(0) - gain_ * model_.D()(0, 0);
+    }
+  }
+
+  /// prior ← F prior + G u + L y (predictor, measured), A prior + B u (predictor, no
+  /// measurement), A posterior + B u (current).
+  [[gnu::always_inline]] void time_update(S u, S y, bool measured) noexcept {
+    Vector next;
+    if constexpr (predictor) {
+      if (measured) {
+        next.noalias() = f_ * st_.prior;
+        next += g_ * u + gain_ * y;
+      } else {
+        next.noalias() = model_.A() * st_.prior;
+        next += model_.B().col(0) * u;
+      }
+    } else {
+      next.noalias() = model_.A() * st_.posterior;
+      next += model_.B().col(0) * u;
+    }
+    st_.prior = next;
+  }
+
+  [[nodiscard]] static Result<S> validate_gain(const Model& plant, const Vector& gain) noexcept {
     if (!is_finite(gain))
       return make_error(ErrorCode::non_finite, "LuenbergerObserver: gain has a non-finite entry");
-    const S rho = detail::obs::spectral_radius<S, N>(detail::obs::error_dynamics(plant, gain, form));
+    const S rho = detail::obs::spectral_radius<S, N>(detail::obs::error_dynamics(plant, gain, Form));
     if (!(rho < S(1)))
       return make_error(ErrorCode::unstable, "LuenbergerObserver: error dynamics ",
-                        form == ObserverForm::predictor ? "A - L C" : "A - M C A",
-                        " have spectral radius ", rho, " >= 1: the estimate would not converge (",
-                        to_string(form), " form)");
+                        predictor ? "A - L C" : "A - M C A", " have spectral radius ", rho,
+                        " >= 1: the estimate would not converge (", to_string(Form), " form)");
     return rho;
   }
 
+  // parameters
   Model model_;
-  State gain_;
-  ObserverForm form_;
+  Vector gain_;
   bool feedthrough_;
   S rho_;
-  State prior_;      // x̂(k|k−1): the predictor's state, the current form's x̄(k)
-  State posterior_;  // x̂(k|k): current form only
-  S innovation_ = S(0);
-  bool measured_ = false;   // a finite y(k) was folded in this sample
-  bool in_sample_ = false;  // correct() called, predict() pending
+  // derived coefficients (predictor): F = A − L C, G = B − L D
+  Mat<S, N, N> f_ = Mat<S, N, N>::Zero();
+  Vector g_ = Vector::Zero();
+  // state
+  State st_{};
   Fault faults_ = Fault::none;
 };
 
