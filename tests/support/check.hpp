@@ -2,6 +2,7 @@
 // Helpers shared by the test files: one definition each, included as "support/check.hpp".
 
 #include <string_view>
+#include <type_traits>
 
 #include "magctl/core/error.hpp"
 
@@ -10,6 +11,12 @@ namespace magctl::test {
 /// True if the error's message contains `what` (a parameter name, a rule, a number).
 [[nodiscard]] inline bool mentions(const Error& e, std::string_view what) {
   return e.what().find(what) != std::string_view::npos;
+}
+
+/// A tolerance by scalar type: `dbl` for double, `flt` for float (rounding is 2^29 times coarser).
+template <class S>
+[[nodiscard]] constexpr S tol(double dbl, double flt) {
+  return S(std::is_same_v<S, float> ? flt : dbl);
 }
 
 }  // namespace magctl::test
