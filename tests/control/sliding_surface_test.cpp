@@ -6,15 +6,13 @@
 #include <vector>
 
 #include "magctl/control/sliding_surface.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::for_each_constant;
+using magctl::test::mentions;
 
 namespace {
-
-template <class S>
-bool mentions(const Error& e, std::string_view what) {
-  return e.what().find(what) != std::string_view::npos;
-}
 
 // A deterministic, non-smooth error sequence (so derivative and integral both matter).
 double test_error(int k) { return 3.0 * std::sin(0.05 * k) + 0.7 * std::cos(0.31 * k + 1.0) + ((k % 7) - 3) * 0.05; }
@@ -39,20 +37,29 @@ TEMPLATE_TEST_CASE("SlidingSurface weights are the binomial expansion of (d/dt +
       {3, false, 0, 49, 14, 1},
       {3, true, 343, 147, 21, 1},       // λ³, 3λ², 3λ, 1
   };
-  for (const auto& row : rows) {
-    SlidingSurfaceParams<S> p;
-    p.lambda = l;
-    p.order = row.n;
-    p.integral = row.integral;
-    auto s = SlidingSurface<S>::make(p);
-    REQUIRE(s.ok());
-    const auto w = s->weights();
-    INFO("n = " << row.n << " integral = " << row.integral);
-    CHECK(w[0] == Approx(row.wi));
-    CHECK(w[1] == Approx(row.w0));
-    CHECK(w[2] == Approx(row.w1));
-    CHECK(w[3] == Approx(row.w2));
-  }
+  int rows_checked = 0;
+  for_each_constant<1, 2, 3>([&](auto order) {
+    constexpr int n = decltype(order)::value;  // the order is the surface's template parameter
+    STATIC_REQUIRE(SlidingSurface<S, n>::order == n);
+    for (const auto& row : rows) {
+      if (row.n != n) continue;
+      SlidingSurfaceParams<S> p;
+      p.lambda = l;
+      p.integral = row.integral;
+      auto s = SlidingSurface<S, n>::make(p);
+      REQUIRE(s.ok());
+      const auto w = s->weights();
+      INFO("n = " << row.n << " integral = " << row.integral);
+      CHECK(w[0] == Approx(row.wi));
+      CHECK(w[1] == Approx(row.w0));
+      CHECK(w[2] == Approx(row.w1));
+      CHECK(w[3] == Approx(row.w2));
+      ++rows_checked;
+    }
+  });
+  CHECK(rows_checked == 6);
+  // The default order is the thesis's n = 2.
+  STATIC_REQUIRE(SlidingSurface<S>::order == 2);
 }
 
 TEMPLATE_TEST_CASE("The thesis surface on a ramp error matches its closed form", "[control][sliding_surface]", float,
@@ -87,11 +94,12 @@ TEMPLATE_TEST_CASE("SlidingSurface follows a naive recursion for every order and
                    float, double) {
   using S = TestType;
   const double T = 1e-3, lambda = 6, tau = 2.5e-3;
-  for (int n = 1; n <= 3; ++n) {
+  for_each_constant<1, 2, 3>([&](auto order) {
+    constexpr int n = decltype(order)::value;
     for (bool integral : {false, true}) {
       for (auto rule : {Integration::trapezoid, Integration::rectangle}) {
-        SlidingSurfaceParams<S> p{S(lambda), n, integral, S(tau), rule, S(T)};
-        auto surf = SlidingSurface<S>::make(p).value();
+        SlidingSurfaceParams<S> p{S(lambda), integral, S(tau), rule, S(T)};
+        auto surf = SlidingSurface<S, n>::make(p).value();
         // Naive oracle, in double: the filter as τ ḋ + d = ė by backward Euler, written from
         // its defining difference equation (τ (d(k) − d(k−1))/T + d(k) = (e(k) − e(k−1))/T).
         double ep = 0, d1 = 0, d2 = 0, I = 0;
@@ -127,9 +135,12 @@ TEMPLATE_TEST_CASE("SlidingSurface follows a naive recursion for every order and
         }
         INFO("n = " << n << " integral = " << integral << " rule = " << int(rule));
         CHECK(worst <= scale * (std::is_same_v<S, float> ? 1e-4 : 1e-12));
+        // ë is computed by the third-order surface only.
+        if constexpr (n < 3) CHECK(surf.error_acceleration() == S(0));
+        if constexpr (n == 3) CHECK(surf.error_acceleration() != S(0));
       }
     }
-  }
+  });
 }
 
 TEMPLATE_TEST_CASE("SlidingSurface::error_gain is dS(k)/de(k)", "[control][sliding_surface]", float, double) {
@@ -209,19 +220,16 @@ TEMPLATE_TEST_CASE("SlidingSurface refuses invalid parameters, naming them", "[c
     auto r = SlidingSurface<S>::make(p);
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::invalid_argument);
-    CHECK(mentions<S>(r.error(), name));
-    CHECK(mentions<S>(r.error(), "SlidingSurface"));
+    CHECK(mentions(r.error(), name));
+    CHECK(mentions(r.error(), "SlidingSurface"));
   };
   for (S l : {S(0), S(-1), nan, inf}) {
     SlidingSurfaceParams<S> p;
     p.lambda = l;
     refused(p, "lambda");
   }
-  for (int n : {0, -1, 4}) {
-    SlidingSurfaceParams<S> p;
-    p.order = n;
-    refused(p, "order");
-  }
+  // An order outside 1..3 is refused at compile time (a static_assert in SlidingSurface; see
+  // tests/compile_fail/surface_order.cpp), so there is no run-time order to refuse.
   for (S t : {S(0), S(-1e-3), nan, inf}) {
     SlidingSurfaceParams<S> p;
     p.sample_time = t;
@@ -246,6 +254,26 @@ TEMPLATE_TEST_CASE("SlidingSurface refuses invalid parameters, naming them", "[c
   // The boundary of each rule is accepted.
   SlidingSurfaceParams<S> ok;
   ok.derivative_time_constant = S(0);
-  ok.order = 3;
-  CHECK(SlidingSurface<S>::make(ok).ok());
+  CHECK(SlidingSurface<S, 3>::make(ok).ok());
+}
+
+TEMPLATE_TEST_CASE("SlidingSurface::update_finite is update for a finite error, without the test or the flag",
+                   "[control][sliding_surface]", float, double) {
+  using S = TestType;
+  SlidingSurfaceParams<S> p;
+  p.derivative_time_constant = S(0.0005);
+  auto checked = SlidingSurface<S, 3>::make(p).value();
+  auto unchecked = checked;
+  (void)checked.update(std::numeric_limits<S>::quiet_NaN());  // raises the flag ...
+  REQUIRE(has(checked.faults(), Fault::non_finite_input));
+  unchecked = checked;
+  for (int k = 0; k < 100; ++k) {
+    const S e = S(test_error(k));
+    const bool integrate = k % 9 != 4;
+    const S a = unchecked.update_finite(e, integrate);
+    if (k == 0) CHECK(unchecked.faults() == Fault::non_finite_input);  // ... which update_finite leaves as it was
+    REQUIRE(a == checked.update(e, integrate));
+    REQUIRE(unchecked.integral() == checked.integral());
+    REQUIRE(unchecked.error_acceleration() == checked.error_acceleration());
+  }
 }

@@ -3,6 +3,7 @@
 
 #include <string_view>
 #include <type_traits>
+#include <utility>
 
 #include "magctl/core/error.hpp"
 
@@ -17,6 +18,14 @@ namespace magctl::test {
 template <class S>
 [[nodiscard]] constexpr S tol(double dbl, double flt) {
   return S(std::is_same_v<S, float> ? flt : dbl);
+}
+
+/// Calls `f(std::integral_constant<decltype(V), V>{})` for each V of `Values`, in order: a
+/// loop over design-time choices that are template parameters (surface orders, observer
+/// forms). In `f`, `decltype(v)::value` is the constant.
+template <auto... Values, class F>
+void for_each_constant(F&& f) {
+  (f(std::integral_constant<decltype(Values), Values>{}), ...);
 }
 
 }  // namespace magctl::test
