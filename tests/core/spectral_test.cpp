@@ -8,13 +8,11 @@
 #include <span>
 #include <vector>
 
-#include <Eigen/Eigenvalues>
-
 #include "magctl/core/spectral.hpp"
 
 using namespace magctl;
 
-TEMPLATE_TEST_CASE("spectral_radius_of agrees with Eigen's eigenvalues", "[core][spectral]", float, double) {
+TEMPLATE_TEST_CASE("spectral_radius_of agrees with the eigenvalues", "[core][spectral]", float, double) {
   using S = TestType;
   const S tol = std::is_same_v<S, float> ? S(1e-6) : S(1e-9);
   // Real distinct, complex pair, repeated, nilpotent, and the thesis's A = [1.2872 −0.29768; 1 0].
@@ -25,16 +23,20 @@ TEMPLATE_TEST_CASE("spectral_radius_of agrees with Eigen's eigenvalues", "[core]
       (Mat<S, 2, 2>() << S(0), S(1), S(0), S(0)).finished(),
       (Mat<S, 2, 2>() << S(-2.5), S(0.1), S(0.4), S(1.5)).finished(),
   };
+  // The largest |λ| of each, by hand: λ² − tr λ + det = 0.
+  const double expected[] = {
+      (1.2872 + std::sqrt(1.2872 * 1.2872 - 4 * 0.29768)) / 2,  // real pair 0.985…, 0.302…
+      std::sqrt(0.5 * 0.5 + 0.8 * 0.8),                         // 0.5 ± 0.8j
+      0.3,                                                       // triangular: 0.3 twice
+      0.0,                                                       // nilpotent
+      0.5 + std::sqrt(0.25 + 3.75 + 0.04),                       // tr −1, det −3.79: −0.5 ± √4.04
+  };
   // A repeated eigenvalue is a double root of the characteristic polynomial: any method
   // that goes through the polynomial resolves it only to about sqrt(epsilon).
   const S repeated_tol = S(1e-6);
-  int index = 0;
-  for (const auto& a : cases) {
-    const S t = index++ == 2 ? repeated_tol : tol;
-    Eigen::EigenSolver<Mat<S, 2, 2>> es(a, false);
-    S expected = 0;
-    for (int i = 0; i < 2; ++i) expected = std::max(expected, std::abs(es.eigenvalues()[i]));
-    CHECK(spectral_radius_of<S, 2>(a) == Approx(expected).margin(t).epsilon(t));
+  for (int index = 0; index < 5; ++index) {
+    const S t = index == 2 ? repeated_tol : tol;
+    CHECK(spectral_radius_of<S, 2>(cases[index]) == Approx(expected[index]).margin(t).epsilon(t));
   }
 }
 
