@@ -129,8 +129,8 @@ template <ErrorFeedbackLaw Law>
 }
 
 /// The positional and incremental PID controllers as error-feedback controllers.
-template <Scalar S>
-using PidController = ErrorFeedbackController<Pid<S>>;
+template <Scalar S, AntiWindup AW = AntiWindup::clamping>
+using PidController = ErrorFeedbackController<Pid<S, AW>>;
 template <Scalar S>
 using IncrementalPidController = ErrorFeedbackController<IncrementalPid<S>>;
 

@@ -32,7 +32,8 @@
 ///
 /// Derivative on error: c = 1 (default, the thesis); derivative on measurement: c = 0.
 ///
-/// Anti-windup (Åström & Hägglund 2006, ch. 3):
+/// Anti-windup (Åström & Hägglund 2006, ch. 3), a template parameter (`Pid<S, AntiWindup::…>`,
+/// default `clamping`): it selects code, so it is a type, not a value:
 /// - `none`: I integrates regardless of saturation (winds up; for comparison only).
 /// - `clamping` (conditional integration): this sample's increment ci0 e(k) + ci1 e(k−1) is
 ///   dropped when the output is limited (u ≠ v) and the increment points further into the limit.
@@ -96,8 +97,7 @@ struct PidParams {
   S b = 1;             ///< setpoint weight of P, in [0, 1]
   S c = 1;             ///< setpoint weight of D, in [0, 1]: 1 on error, 0 on measurement
   IntegralRule integral_rule = IntegralRule::trapezoidal;
-  AntiWindup anti_windup = AntiWindup::clamping;
-  S kt = 0;            ///< back-calculation tracking gain [1/s], 0 < kt ≤ 1/T when used
+  S kt = 0;            ///< back-calculation tracking gain [1/s], 0 < kt ≤ 1/T with AntiWindup::back_calculation
   Limits<S> limits{};  ///< output amplitude limits (±inf: none)
   S max_rate = std::numeric_limits<S>::infinity();  ///< largest output change per sample, > 0
 };
@@ -118,7 +118,6 @@ namespace detail {
 template <Scalar S>
 struct PidCoeffs {
   S kp, b, c, ci0, ci1, ad, bd, kt_t, tf;
-  AntiWindup anti_windup;
 };
 
 template <Scalar S>
@@ -135,7 +134,7 @@ template <Scalar S>
   return {};
 }
 
-template <Scalar S>
+template <Scalar S, AntiWindup AW>
 [[nodiscard]] Result<PidCoeffs<S>> design_pid(const PidParams<S>& p) noexcept {
   constexpr std::string_view who = "Pid";
   MAGCTL_TRY(pid_require_nonnegative(who, "kp", p.kp));
@@ -168,7 +167,7 @@ template <Scalar S>
   }
   if (p.kt * t > S(1))
     return make_error(ErrorCode::invalid_argument, "Pid: kt = ", p.kt, " must be <= 1/sample_time = ", S(1) / t);
-  if (p.anti_windup == AntiWindup::back_calculation && !(p.kt > S(0)))
+  if (AW == AntiWindup::back_calculation && !(p.kt > S(0)))
     return make_error(ErrorCode::invalid_argument,
                       "Pid: kt = 0 with anti_windup = back_calculation; the tracking gain must be > 0");
   MAGCTL_TRY(check_output_limits(who, "limits", "max_rate", p.limits, p.max_rate));
@@ -186,24 +185,24 @@ template <Scalar S>
   const S tf_eff = tf > S(0) ? tf : t / S(2);  // Tf = T/2 is the plain backward difference
   k.ad = (S(2) * tf_eff - t) / (S(2) * tf_eff + t);
   k.bd = S(2) * p.kd / (S(2) * tf_eff + t);
-  k.kt_t = p.anti_windup == AntiWindup::back_calculation ? p.kt * t : S(0);
+  k.kt_t = AW == AntiWindup::back_calculation ? p.kt * t : S(0);
   k.tf = tf;
-  k.anti_windup = p.anti_windup;
   return k;
 }
 
 }  // namespace detail
 
-template <Scalar S>
+template <Scalar S, AntiWindup AW = AntiWindup::clamping>
 class Pid {
  public:
   using scalar_type = S;
   using Params = PidParams<S>;
   using State = PidState<S>;
+  static constexpr AntiWindup anti_windup = AW;
 
   /// Validates `params` (every rule in `PidParams`) and makes a controller at rest.
   [[nodiscard]] static Result<Pid> make(const Params& params) noexcept {
-    auto k = detail::design_pid(params);
+    auto k = detail::design_pid<S, AW>(params);
     if (!k.ok()) return k.error();
     return Pid(params, k.value());
   }
@@ -239,9 +238,9 @@ class Pid {
     const S u = limiter.apply(v);  // a non-finite v is held out by the limiter
     if (!valid) return u;
     S integral = st_.integral + di;
-    if (k_.anti_windup == AntiWindup::clamping) {
+    if constexpr (AW == AntiWindup::clamping) {
       if (di * (v - u) > S(0)) integral = st_.integral;  // limited (u ≠ v) and ΔI pushes on
-    } else if (k_.anti_windup == AntiWindup::back_calculation) {
+    } else if constexpr (AW == AntiWindup::back_calculation) {
       integral += k_.kt_t * (u - v);
     }
     commit(integral, d, e, ed, r, y);
@@ -262,7 +261,7 @@ class Pid {
   /// v at the last inputs is unchanged (bumpless); the last output is kept, clamped into the
   /// new limits.
   [[nodiscard]] Status set_params(const Params& params) noexcept {
-    auto k = detail::design_pid(params);
+    auto k = detail::design_pid<S, AW>(params);
     if (!k.ok()) return k.error();
     const detail::PidCoeffs<S>& n = k.value();
     const S p_old = k_.kp * (k_.b * st_.r_prev - st_.y_prev);
