@@ -5,25 +5,19 @@
 #include <cstdio>
 #include <limits>
 #include <string_view>
+#include <type_traits>
 
 #include "control/smc_fixture.hpp"
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/sliding_mode.hpp"
 #include "magctl/control/variable_gain_smc.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::for_each_type;
+using magctl::test::mentions;
+using magctl::test::tol;
 using smc_test::reference;
-
-namespace {
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
-
-template <class S>
-S tol(double dbl, double flt) {
-  return S(std::is_same_v<S, float> ? flt : dbl);
-}
-
-}  // namespace
 
 TEMPLATE_TEST_CASE("VariableGainSwitching computes eq. 4.27 with gain bounds", "[control][variable_gain]", float,
                    double) {
@@ -32,20 +26,21 @@ TEMPLATE_TEST_CASE("VariableGainSwitching computes eq. 4.27 with gain bounds", "
   p.a = S(1.5);
   p.gain_min = S(0.2);
   p.gain_max = S(3);
-  for (auto layer : {BoundaryLayer::none, BoundaryLayer::fixed}) {
-    p.layer = layer;
+  for_each_type<Sign, Saturation>([&](auto layer) {
+    using Layer = typename decltype(layer)::type;
     p.boundary_layer = S(0.5);
-    auto sw = VariableGainSwitching<S>::make(p).value();
+    auto sw = VariableGainSwitching<S, Layer>::make(p).value();
     CHECK(sw.gain() == S(0.2));  // K_min before the first step
     for (int k = 0; k < 200; ++k) {
       const double s = 2 * std::sin(0.37 * k), up = 3 * std::cos(0.11 * k), um = 2 * std::sin(0.05 * k);
       const double K = std::clamp(1.5 * std::abs(up - um), 0.2, 3.0);  // eq. 4.27, bounded
-      const double psi = layer == BoundaryLayer::none ? (s > 0) - (s < 0) : std::clamp(s / 0.5, -1.0, 1.0);
+      const double psi = std::is_same_v<Layer, Sign> ? (s > 0) - (s < 0) : std::clamp(s / 0.5, -1.0, 1.0);
       const S term = sw.step(S(s), S(up), S(um));
+      INFO(Layer::name << " k = " << k);
       CHECK(double(sw.gain()) == Approx(K).epsilon(tol<S>(1e-14, 1e-6)));
       CHECK(double(term) == Approx(K * psi).epsilon(tol<S>(1e-13, 1e-5)).margin(1e-6));
     }
-  }
+  });
 }
 
 TEMPLATE_TEST_CASE("The time-varying boundary layer follows the gain through a first-order filter",
@@ -55,12 +50,11 @@ TEMPLATE_TEST_CASE("The time-varying boundary layer follows the gain through a f
   p.a = S(1);
   p.gain_min = S(0);
   p.gain_max = S(4);
-  p.layer = BoundaryLayer::time_varying;
   p.boundary_layer = S(2);        // φ_max
   p.boundary_layer_min = S(0.1);  // φ_min
   p.layer_bandwidth = S(200);
   p.sample_time = S(0.00025);
-  auto sw = VariableGainSwitching<S>::make(p).value();
+  auto sw = VariableGainSwitching<S, TimeVaryingLayer>::make(p).value();
   const double alpha = 0.00025 * 200 / (1 + 0.00025 * 200);
   double phi = 0.1;  // starts at φ_min
   for (int k = 0; k < 300; ++k) {
@@ -83,8 +77,10 @@ TEMPLATE_TEST_CASE("Variable-gain parameters are validated, naming the parameter
   using S = TestType;
   const S nan = std::numeric_limits<S>::quiet_NaN();
   const S inf = std::numeric_limits<S>::infinity();
-  auto refused = [](VariableGainParams<S> p, std::string_view name) {
-    auto r = VariableGainSwitching<S>::make(p);
+  // The layer is a type: `layer` names the VariableGainSwitching<S, Layer> that must refuse p.
+  auto refused = []<class Layer = Sign>(VariableGainParams<S> p, std::string_view name,
+                                        std::type_identity<Layer> = {}) {
+    auto r = VariableGainSwitching<S, Layer>::make(p);
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::invalid_argument);
     INFO(r.error().what());
@@ -106,25 +102,24 @@ TEMPLATE_TEST_CASE("Variable-gain parameters are validated, naming the parameter
   p = {};
   p.gain_max = inf;
   refused(p, "gain_max K_max");
+  constexpr std::type_identity<Saturation> fixed_layer{};
+  constexpr std::type_identity<TimeVaryingLayer> time_varying{};
   p = {};
-  p.layer = BoundaryLayer::fixed;
   p.boundary_layer = S(0);
-  refused(p, "boundary_layer phi");
+  refused(p, "boundary_layer phi", fixed_layer);
   p = {};
-  p.layer = BoundaryLayer::time_varying;
   p.boundary_layer_min = S(0);
-  refused(p, "boundary_layer_min");
+  refused(p, "boundary_layer_min", time_varying);
   p.boundary_layer_min = S(3);
   p.boundary_layer = S(2);
-  refused(p, "must be <= boundary_layer phi_max");
+  refused(p, "must be <= boundary_layer phi_max", time_varying);
   p = {};
-  p.layer = BoundaryLayer::time_varying;
   p.layer_bandwidth = S(-1);
-  refused(p, "layer_bandwidth");
+  refused(p, "layer_bandwidth", time_varying);
   p = {};
-  p.layer = BoundaryLayer::time_varying;
   p.gain_max = S(0);
-  refused(p, "gain_max K_max");
+  refused(p, "gain_max K_max", time_varying);
+  CHECK(VariableGainSwitching<S>::make(p).ok());  // K_max = 0 is a valid bound without a layer to scale
   p = {};
   p.sample_time = S(0);
   refused(p, "sample_time");
@@ -147,21 +142,27 @@ TEMPLATE_TEST_CASE("Variable-gain parameters are validated, naming the parameter
   lp = {};
   lp.surface.lambda = S(-10);
   CHECK(mentions(VariableGainSlidingModeLaw<S, 2>::make(model, lp).error(), "lambda"));
+  // The layer's rules apply inside the law too.
   lp = {};
-  lp.nominal = static_cast<NominalControl>(9);
-  CHECK(mentions(VariableGainSlidingModeLaw<S, 2>::make(model, lp).error(), "nominal"));
+  lp.switching.layer_bandwidth = S(0);
+  auto tv = VariableGainSlidingModeLaw<S, 2, TimeVaryingLayer>::make(model, lp);
+  REQUIRE_FALSE(tv.ok());
+  CHECK(mentions(tv.error(), "VariableGainSlidingModeLaw: layer_bandwidth"));
+  // How Um is computed is a type (NominalModel, NominalObserver): anything else fails to compile
+  // (tests/compile_fail/nominal_policy.cpp), so there is no run-time value to refuse.
 }
 
 TEMPLATE_TEST_CASE("Um is the equivalent control of the nominal model run in parallel (or Ueq)", "[control][variable_gain]",
                    float, double) {
   using S = TestType;
   const auto model = smc_test::thesis_model<S>();
-  for (auto nominal : {NominalControl::model, NominalControl::observer}) {
+  for_each_type<NominalModel, NominalObserver>([&](auto nominal) {
+    using Nominal = typename decltype(nominal)::type;
+    constexpr bool with_model = std::is_same_v<Nominal, NominalModel>;
     VariableGainSmcParams<S> p;
-    p.nominal = nominal;
     p.switching.gain_max = S(3);
-    auto law = VariableGainSlidingModeLaw<S, 2>::make(model, p).value();
-    // Oracle for NominalControl::model, in double: x_m(k+1) = A x_m + B Um, Um = (r − C x_m)/D.
+    auto law = VariableGainSlidingModeLaw<S, 2, Sign, Nominal>::make(model, p).value();
+    // Oracle for NominalModel, in double: x_m(k+1) = A x_m + B Um, Um = (r − C x_m)/D.
     const Mat<double, 2, 2> A = model.A().template cast<double>();
     const Vec<double, 2> B = model.B().col(0).template cast<double>();
     const Vec<double, 2> C = model.C().row(0).transpose().template cast<double>();
@@ -173,21 +174,24 @@ TEMPLATE_TEST_CASE("Um is the equivalent control of the nominal model run in par
       const double r = reference(k);
       const double ueq = (r - C.dot(xh.template cast<double>())) / D;
       double um = ueq;
-      if (nominal == NominalControl::model) {
+      if (with_model) {
         um = (r - C.dot(xm)) / D;
         xm = (A * xm + B * um).eval();
       }
       const LawContext<S, 2> ctx{S(r), S(0.01 * std::sin(0.5 * k)), S(0), xh, S(u_prev), true, true};
       const S u = law.step(ctx);
       const double K = std::clamp(1.0 * std::abs(u_prev - um), 0.0, 3.0);
-      INFO("k = " << k << " nominal = " << int(nominal));
+      INFO("k = " << k << " nominal model = " << with_model);
       CHECK(double(law.last_nominal_control()) == Approx(um).epsilon(tol<S>(1e-10, 1e-3)).margin(tol<S>(1e-12, 1e-4)));
       CHECK(double(law.switching().gain()) == Approx(K).epsilon(tol<S>(1e-9, 1e-3)).margin(tol<S>(1e-12, 1e-4)));
       const double s = law.surface().value();
       CHECK(double(u) == Approx(ueq + K * ((s > 0) - (s < 0))).epsilon(tol<S>(1e-10, 1e-3)).margin(1e-4));
       u_prev = double(u);
     }
-  }
+    // x_m is the nominal model's state with NominalModel; NominalObserver keeps none.
+    CHECK((double(law.nominal_state().norm()) == Approx(xm.norm()).epsilon(tol<S>(1e-9, 1e-3))));
+    if (!with_model) CHECK(law.nominal_state() == Vec<S, 2>::Zero());
+  });
 }
 
 namespace {
@@ -197,11 +201,11 @@ struct VgResult {
   long n = 0;
 };
 
-template <class S>
+template <class S, class Layer, class Nominal>
 VgResult run_vg(VariableGainSmcParams<S> p, long settle, long measure) {
   const auto model = smc_test::thesis_model<S>();
   auto obs = LuenbergerObserver<S, 2>::make(model, smc_test::thesis_observer_gain(model)).value();
-  auto c = make_observer_controller(obs, VariableGainSlidingModeLaw<S, 2>::make(model, p).value(),
+  auto c = make_observer_controller(obs, VariableGainSlidingModeLaw<S, 2, Layer, Nominal>::make(model, p).value(),
                                     smc_test::mou::command_limits<S>())
                .value();
   auto plant = DiscretePlant<S, 2>::make(model).value();
@@ -233,14 +237,15 @@ TEMPLATE_TEST_CASE("Variable gain on the thesis model: K stays in its bounds, a 
                    "[control][variable_gain][thesis]", float, double) {
   using S = TestType;
   const double D = smc_test::thesis_model<S>().D()(0, 0), T = 1.0 / 4000, lambda = 10;
-  for (auto nominal : {NominalControl::model, NominalControl::observer}) {
+  for_each_type<NominalModel, NominalObserver>([&](auto nominal) {
+    using Nominal = typename decltype(nominal)::type;
+    constexpr bool with_model = std::is_same_v<Nominal, NominalModel>;
     VariableGainSmcParams<S> p;
-    p.nominal = nominal;
     p.switching.a = S(1.2);
     p.switching.gain_min = S(0.05);
     p.switching.gain_max = S(1);
-    const auto relay = run_vg<S>(p, 2000, 4000);
-    INFO("nominal = " << int(nominal));
+    const auto relay = run_vg<S, Sign, Nominal>(p, 2000, 4000);
+    INFO("nominal model = " << with_model);
     CHECK(relay.k_min >= 0.05);
     CHECK(relay.k_max <= 1.0);
     // U(k−1) carries K(k−1) sgn S(k−1), so K(k) ≈ a (K(k−1) ± |ΔUm|): with a = 1.2 the gain
@@ -251,19 +256,18 @@ TEMPLATE_TEST_CASE("Variable gain on the thesis model: K stays in its bounds, a 
 
     // Time-varying layer: φ = φ_max K/K_max filtered; φ_max twice the relay band at K_max.
     const double phi_star = D * 1.0 * (2 / T + 2 * lambda);
-    p.switching.layer = BoundaryLayer::time_varying;
     p.switching.boundary_layer = S(2 * phi_star);
     p.switching.boundary_layer_min = S(100);
     p.switching.layer_bandwidth = S(200);
-    const auto layer = run_vg<S>(p, 2000, 4000);
+    const auto layer = run_vg<S, TimeVaryingLayer, Nominal>(p, 2000, 4000);
     CHECK(layer.phi_min >= 100);
     CHECK(layer.phi_max <= 2 * phi_star * (1 + 1e-6));
     const double factor = relay.tv / layer.tv;
     std::printf("variable_gain_smc_test (%s, Um from %s): TV relay %.1f, time-varying layer %.1f, factor %.2f; "
                 "K in [%.3g, %.3g], phi in [%.4g, %.4g]\n",
                 std::is_same_v<S, float> ? "float" : "double",
-                nominal == NominalControl::model ? "nominal model" : "observer", relay.tv, layer.tv, factor,
-                layer.k_min, layer.k_max, layer.phi_min, layer.phi_max);
+                with_model ? "nominal model" : "observer", relay.tv, layer.tv, factor, layer.k_min, layer.k_max,
+                layer.phi_min, layer.phi_max);
     CHECK(factor > 2);
-  }
+  });
 }
