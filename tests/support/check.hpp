@@ -28,4 +28,11 @@ void for_each_constant(F&& f) {
   (f(std::integral_constant<decltype(Values), Values>{}), ...);
 }
 
+/// Calls `f(std::type_identity<T>{})` for each T of `Types`, in order (switching functions,
+/// layers, ...). In `f`, `typename decltype(t)::type` is the type.
+template <class... Types, class F>
+void for_each_type(F&& f) {
+  (f(std::type_identity<Types>{}), ...);
+}
+
 }  // namespace magctl::test
