@@ -10,17 +10,13 @@
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/sliding_mode.hpp"
 #include "magctl/control/super_twisting.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::mentions;
+using magctl::test::tol;
 
 namespace {
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
-
-template <class S>
-S tol(double dbl, double flt) {
-  return S(std::is_same_v<S, float> ? flt : dbl);
-}
 
 /// max |S| over the second half of a run of the normalised sliding dynamics
 ///     Ṡ = −w + ρ(t),  ρ(t) = ρ0 sin(ω t)  (|ρ̇| ≤ C = ρ0 ω),
@@ -111,13 +107,25 @@ TEMPLATE_TEST_CASE("SuperTwisting refuses invalid gains and checks Levant's cond
 
   const auto model = smc_test::thesis_model<S>();
   SuperTwistingLawParams<S> lp;
-  lp.k2 = S(0);
+  lp.switching.k2 = S(0);
   auto r = SuperTwistingLaw<S, 2>::make(model, lp);
   REQUIRE_FALSE(r.ok());
   CHECK(mentions(r.error(), "SuperTwistingLaw: k2"));
   lp = {};
   lp.surface.sample_time = S(1);
   CHECK(mentions(SuperTwistingLaw<S, 2>::make(model, lp).error(), "surface.sample_time"));
+  // The term's own T (it integrates v) must be the model's as well.
+  lp = {};
+  lp.switching.sample_time = S(0.001);
+  r = SuperTwistingLaw<S, 2>::make(model, lp);
+  REQUIRE_FALSE(r.ok());
+  CHECK(mentions(r.error(), "switching.sample_time"));
+  CHECK(mentions(r.error(), "differs"));
+  lp = {};
+  lp.switching.perturbation_bound = S(1);
+  lp.switching.k2 = S(2);
+  lp.switching.k1 = S(3.4);  // below √12: Levant's condition checked inside the law too
+  CHECK(mentions(SuperTwistingLaw<S, 2>::make(model, lp).error(), "SuperTwistingLaw: k1 = "));
 }
 
 TEMPLATE_TEST_CASE("Sliding accuracy: super-twisting |S| = O(T^2), the relay |S| = O(T)", "[control][super_twisting]",
@@ -176,9 +184,9 @@ TEMPLATE_TEST_CASE("Super-twisting on the thesis model: continuous command, far 
     });
   };
   SuperTwistingLawParams<S> p;
-  p.k1 = S(1e-3);
-  p.k2 = S(100);
-  p.integrator_limit = S(1);
+  p.switching.k1 = S(1e-3);
+  p.switching.k2 = S(100);
+  p.switching.integrator_limit = S(1);
   SlidingModeParams<S> rp;
   rp.switching.gain = S(1);
   double tv_sta, e_sta, v_sta, tv_relay, e_relay, v_relay;
