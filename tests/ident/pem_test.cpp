@@ -335,7 +335,6 @@ TEST_CASE("fit_pem<float> works on float data (double inside)", "[ident][pem]") 
 
 TEST_CASE("Schur-Cohn stability test and root reflection against eigenvalue roots", "[ident][pem]") {
   Gaussian g(51);
-  std::vector<double> work;
   int stable_count = 0;
   for (int trial = 0; trial < 400; ++trial) {
     const int n = 1 + trial % 6;
@@ -344,14 +343,13 @@ TEST_CASE("Schur-Cohn stability test and root reflection against eigenvalue root
     const auto poly = Polynomial<double>::make(p).value();
     const double rho = poly.spectral_radius();
     if (std::abs(rho - 1.0) < 1e-6 || std::abs(rho - 0.9) < 1e-6) continue;  // too close to call
-    CHECK(ident::detail::pem_stable(p, 1.0, work) == (rho < 1.0));
-    CHECK(ident::detail::pem_stable(p, 0.9, work) == (rho < 0.9));
+    CHECK(schur_stable<double>(p, 1.0) == (rho < 1.0));
+    CHECK(schur_stable<double>(p, 0.9) == (rho < 0.9));
     stable_count += rho < 1.0;
     // Reflection: stable afterwards, and |P(e^{jω})| keeps its shape (reflecting r scales
     // the magnitude response by the constant |r|).
-    std::vector<double> q = p;
-    ident::detail::pem_stabilize(q, 0.999);
-    const auto qp = Polynomial<double>::make(q).value();
+    auto qp = poly;
+    ident::detail::pem_stabilize(qp, 0.999);
     CHECK(qp.spectral_radius() < 0.999 + 1e-9);
     const double ratio0 = std::abs(poly.eval_backward(std::complex<double>(1.0, 0.0))) /
                           std::abs(qp.eval_backward(std::complex<double>(1.0, 0.0)));

@@ -1,10 +1,11 @@
 #pragma once
 // Signals and records shared by the identification tests (tests/ident/*), included as
-// "support/ident_signals.hpp". Every generator is written out as plain difference equations,
-// independent of the library code under test, so that it can serve as an oracle.
+// "support/ident_signals.hpp" (beside "support/check.hpp": mentions, tol). Every generator is
+// written out as plain difference equations, independent of the library code under test, so
+// that it can serve as an oracle.
 //
 //   Gaussian, white(n, σ, seed)        portable N(0, σ²) samples (mt19937_64 + Box–Muller)
-//   cast<S>(v), tol<S>(d, f)           a record in the scalar under test; per-scalar tolerance
+//   cast<S>(v)                         a record in the scalar under test
 //   simulate_arx(u, a, b, nk, c, e)    A y = B u(t − nk) + c + e from rest (a without the 1)
 //   PolyCoeffs, simulate_poly(k, u, e) A ∇ᵈy = B/F ∇ᵈu(t − nk) + μ + C/D e (idpoly form)
 //   Record, oe_record(seed, n, σ)      the output-error system y = B/F u(t − 1) + e
@@ -14,7 +15,6 @@
 #include <cstdint>
 #include <random>
 #include <span>
-#include <type_traits>
 #include <vector>
 
 namespace magctl::test {
@@ -46,12 +46,6 @@ inline std::vector<double> white(std::size_t n, double sigma, std::uint64_t seed
 template <class S>
 std::vector<S> cast(const std::vector<double>& x) {
   return std::vector<S>(x.begin(), x.end());
-}
-
-/// A tolerance per scalar type.
-template <class S>
-constexpr double tol(double for_double, double for_float) {
-  return std::is_same_v<S, double> ? for_double : for_float;
 }
 
 /// y(t) = −Σ a_i y(t−i) + Σ b_k u(t−nk−k) + c + e(t), from rest (samples before 0 are zero);

@@ -62,14 +62,12 @@
 #include <string_view>
 
 #include <Eigen/Core>
-#include <Eigen/Householder>
-#include <Eigen/QR>
-#include <Eigen/SVD>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
 #include "magctl/ident/data.hpp"
+#include "magctl/ident/detail/least_squares.hpp"
 #include "magctl/ident/poly_model.hpp"
 
 namespace magctl::ident {
@@ -100,16 +98,13 @@ struct ArxFit {
 /// Largest regressor condition number `fit_arx` accepts: 0.01/ε (see the file comment).
 template <Scalar S>
 [[nodiscard]] constexpr S arx_condition_limit() noexcept {
-  return S(0.01) / std::numeric_limits<S>::epsilon();
+  return detail::ls_condition_limit<S>();
 }
 
 namespace detail {
 
 /// Largest na + 1 and nb a PolyModel's polynomials hold.
 inline constexpr int arx_max_coeffs = default_max_coeffs;
-
-/// Rows of a regression chunk in the batch fit (fits in L1/L2 with p ≤ 8).
-inline constexpr Index arx_chunk_rows = 512;
 
 [[nodiscard]] constexpr Index arx_first_row(const ArxOrders& o) noexcept {
   return std::max<Index>(o.na, Index(o.nk) + o.nb - 1);
@@ -136,85 +131,34 @@ inline Message arx_column_name(const ArxOrders& o, Index j) noexcept {
   return m << "intercept";
 }
 
-/// Folds m new regression rows into an upper-triangular factor by Householder reflections
-/// (Golub & Van Loan, Matrix Computations, 4th ed., §5.2 and §6.5.3 "updating the QR
-/// factorisation"): with [R; A] = Q [R'; 0], R' replaces R. `r` is p1×p1 column-major with a
-/// non-negative diagonal (kept so: the reflector maps R(k,k) to +‖·‖); `a` holds the rows
-/// column-major (leading dimension lda) and is overwritten. Reflector k acts on row k of R and
-/// the m rows only (R's zero rows below k are skipped), and uses u0 = R(k,k) − ‖·‖ computed as
-/// −σ/(R(k,k) + ‖·‖), which cannot cancel. Cost: p1 square roots and p1 divisions per call,
-/// ≈ 2 m p1² flops. `P1`/`Rows` may be fixed (the streaming estimator) or Eigen::Dynamic.
-template <Scalar S, int P1, int Rows>
-inline void householder_fold(S* r, Index p1_runtime, S* a, Index lda, Index m_runtime) noexcept {
-  using Col = Eigen::Map<Eigen::Matrix<S, Rows, 1>>;
-  const Index p1 = P1 == Eigen::Dynamic ? p1_runtime : Index(P1);
-  const Index m = Rows == Eigen::Dynamic ? m_runtime : Index(Rows);
-  for (Index k = 0; k < p1; ++k) {
-    Col v(a + k * lda, m);
-    const S sigma = v.squaredNorm();
-    if (sigma == S(0)) continue;  // nothing to annihilate in this column
-    S& rkk = r[k + k * p1];
-    const S x0 = rkk;
-    const S norm = std::sqrt(x0 * x0 + sigma);
-    rkk = norm;
-    if (k + 1 == p1) break;  // the last column only carries the residual norm
-    const S u0 = -sigma / (x0 + norm);
-    const S beta = S(-1) / (norm * u0);  // 2 / (u0² + σ)
-    for (Index j = k + 1; j < p1; ++j) {
-      Col c(a + j * lda, m);
-      S& rkj = r[k + j * p1];
-      const S s = beta * (u0 * rkj + v.dot(c));
-      rkj -= s * u0;
-      c.noalias() -= s * v;
-    }
-  }
-}
-
 /// Finishes a least-squares fit from the augmented triangular factor [R z; 0 ρ]
 /// ((p+1)×(p+1), upper triangle used, row signs arbitrary) of `rows` regression rows.
 /// Shared by the batch and the streaming estimators.
 template <Scalar S, class Derived>
 [[nodiscard]] Result<ArxFit<S>> arx_from_factor(const Eigen::MatrixBase<Derived>& factor, Index rows,
                                                 const ArxOrders& o, std::string_view who) {
-  using Matrix = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
-  using Vector = Eigen::Matrix<S, Eigen::Dynamic, 1>;
   const Index p = arx_params(o);
   if (rows <= p)
     return make_error(ErrorCode::insufficient_data, who, ": ", rows, " regression rows for ", p,
                       " parameters; need at least ", p + 1);
 
-  Matrix r = factor.derived().topLeftCorner(p, p).template triangularView<Eigen::Upper>();
-  const Vector z = factor.derived().col(p).head(p);
-  const S rho = std::abs(factor.derived()(p, p));
-
-  // Column equilibration: ‖Φ e_j‖ = ‖R e_j‖.
-  Vector scale(p);
-  for (Index j = 0; j < p; ++j) {
-    scale[j] = r.col(j).head(j + 1).norm();
-    if (!(scale[j] > S(0)) || !is_finite(scale[j]))
-      return make_error(ErrorCode::rank_deficient, who, ": regressor column ", j, " (",
-                        arx_column_name(o, j).view(), ") is identically zero; the data cannot determine its coefficient");
-  }
-  for (Index j = 0; j < p; ++j) r.col(j) /= scale[j];
-
-  Eigen::JacobiSVD<Matrix, Eigen::NoQRPreconditioner> svd(r);  // r is square: no QR step
-  const Vector sv = svd.singularValues();
-  const S cond = sv[p - 1] > S(0) ? sv[0] / sv[p - 1] : std::numeric_limits<S>::infinity();
-  if (!(cond <= arx_condition_limit<S>()))
+  const LsSolution<S> ls = solve_equilibrated<S>(factor, p, arx_condition_limit<S>());
+  if (ls.outcome == LsOutcome::zero_column)
+    return make_error(ErrorCode::rank_deficient, who, ": regressor column ", ls.zero_column, " (",
+                      arx_column_name(o, ls.zero_column).view(),
+                      ") is identically zero; the data cannot determine its coefficient");
+  if (ls.outcome == LsOutcome::ill_conditioned)
     return make_error(ErrorCode::rank_deficient, who, ": the regressor is numerically rank deficient (condition number ",
-                      cond, " > ", arx_condition_limit<S>(), " = 0.01/eps); the input does not excite ", p,
+                      ls.condition, " > ", arx_condition_limit<S>(), " = 0.01/eps); the input does not excite ", p,
                       " parameters: lower na/nb or use a richer input");
-
-  const auto tri = r.template triangularView<Eigen::Upper>();
-  const Vector theta_scaled = tri.solve(z);
-  const Matrix r_inv = tri.solve(Matrix::Identity(p, p));
+  const S cond = ls.condition;
   const S dof = static_cast<S>(rows - p);
-  const S sigma2 = rho * rho / dof;
+  const S sigma2 = ls.rho * ls.rho / dof;
 
   ArxFit<S> fit;
-  fit.theta = theta_scaled.cwiseQuotient(scale);
+  fit.theta = ls.theta;
   fit.std_errors.resize(p);
-  for (Index j = 0; j < p; ++j) fit.std_errors[j] = std::sqrt(sigma2 * r_inv.row(j).squaredNorm()) / scale[j];
+  for (Index j = 0; j < p; ++j) fit.std_errors[j] = std::sqrt(sigma2 * ls.r_inv.row(j).squaredNorm());
   fit.noise_variance = sigma2;
   fit.condition_number = cond;
   fit.rows = rows;
@@ -266,18 +210,14 @@ template <Scalar S>
   if (!(inv_scale[p] > S(0))) inv_scale[p] = S(1);  // y ≡ 0 is a valid (if dull) target
   const Vector scale = inv_scale.cwiseInverse();
 
-  // Chunked Householder QR: each chunk of rows is folded into the running factor.
-  const Index chunk = std::min(arx_chunk_rows, rows);
-  Matrix block(chunk, p1);
-  Matrix r = Matrix::Zero(p1, p1);
-  for (Index start = t0; start < n; start += chunk) {
-    const Index m = std::min(chunk, n - start);
+  // Chunked Householder QR of the equilibrated [Φ y] (the scaling keeps every chunk in range).
+  const Matrix r = ls_factor<S>(rows, p1, [&](Index first, Index m, Matrix& block) {
+    const Index start = t0 + first;
     for (Index i = 0; i < o.na; ++i) block.col(i).head(m) = ConstMap(yp + start - 1 - i, m) * (-scale[i]);
     for (Index k = 0; k < o.nb; ++k) block.col(o.na + k).head(m) = ConstMap(up + start - o.nk - k, m) * scale[o.na + k];
     if (o.intercept) block.col(p - 1).head(m).setConstant(scale[p - 1]);
     block.col(p).head(m) = ConstMap(yp + start, m) * scale[p];
-    householder_fold<S, Eigen::Dynamic, Eigen::Dynamic>(r.data(), p1, block.data(), chunk, m);
-  }
+  });
   const Matrix factor = r * inv_scale.asDiagonal();
   return arx_from_factor<S>(factor, rows, o, who);
 }

@@ -52,6 +52,7 @@
 /// intercept or an output overlapping an input → `invalid_argument`; a recursion that
 /// overflows (an unstable F, A or C on a long record) → `non_finite` naming the sample.
 
+#include <algorithm>
 #include <array>
 #include <cstddef>
 #include <span>
@@ -62,6 +63,7 @@
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
 #include "magctl/ident/data.hpp"
+#include "magctl/ident/difference.hpp"
 #include "magctl/ident/poly_model.hpp"
 #include "magctl/model/filter.hpp"
 #include "magctl/model/polynomial.hpp"
@@ -106,47 +108,70 @@ template <Scalar S>
   return {};
 }
 
-/// Runs ε(t) of the file comment for t = 0 … N−1 and hands each to `sink(t, ε)`.
-/// Inputs are validated by the caller.
-template <Scalar S, class Sink>
-[[nodiscard]] Status run_prediction_error(const PolyModel<S>& m, std::span<const S> u, std::span<const S> y,
-                                          Sink&& sink, std::string_view who) noexcept {
+/// The one prediction-error recursion of ident/ (file comment), on signals already
+/// differenced: for τ = 0 … n − 1, with w(τ) = `w_at(τ)` and the delayed input v(τ − nk) =
+/// `v_at(τ)`,
+///
+///     x = B/F v(τ − nk),   z = A w − μ − x,   ε = D/C z,
+///
+/// each handed to `sink(τ, x, z, ε)`. Every filter starts from rest at τ = 0. Stops with
+/// `non_finite` at the first z or ε that is not finite, naming sample τ + `offset`.
+/// noexcept, O(n · (na + nb + nc + nd + nf)), no heap. Used by `residuals`/`predict` (through
+/// `run_prediction_error`) and by prediction-error minimisation (ident/pem.hpp).
+template <Scalar S, class W, class V, class Sink>
+[[nodiscard]] Status prediction_error_recursion(const PolyModel<S>& m, std::size_t n, W&& w_at, V&& v_at,
+                                                Sink&& sink, std::string_view who, std::size_t offset = 0) noexcept {
   auto bf = PredictorStage<S>::make(m.b, m.f, 0);
   if (!bf.ok()) return bf.error();
   auto aw = PredictorStage<S>::make(m.a, Polynomial<S>{}, 0);
   if (!aw.ok()) return aw.error();
   auto dc = PredictorStage<S>::make(m.d, m.c, 0);
   if (!dc.ok()) return dc.error();
-  auto nabla = differencing<S>(m.diff);
-  if (!nabla.ok()) return nabla.error();
-  const auto d = static_cast<std::size_t>(m.diff);
-  const auto nk = static_cast<std::size_t>(m.nk);
-  const Polynomial<S>& del = nabla.value();
-
-  for (std::size_t t = 0; t < y.size(); ++t) {
-    if (t < d) {
-      sink(t, S(0));
-      continue;
-    }
-    S w = S(0);
-    for (std::size_t k = 0; k <= d; ++k) w += del[static_cast<Index>(k)] * y[t - k];
-    S v = S(0);
-    if (t >= d + nk) {
-      const std::size_t s = t - nk;
-      for (std::size_t k = 0; k <= d; ++k) v += del[static_cast<Index>(k)] * u[s - k];
-    }
-    const S x = bf->step(v);
-    const S z = aw->step(w) - m.intercept - x;
+  for (std::size_t t = 0; t < n; ++t) {
+    const S x = bf->step(v_at(t));
+    const S z = aw->step(w_at(t)) - m.intercept - x;
     if (!is_finite(z))
-      return make_error(ErrorCode::non_finite, who, ": the recursion overflowed at sample ", t,
+      return make_error(ErrorCode::non_finite, who, ": the recursion overflowed at sample ", t + offset,
                         " (is F unstable?)");
     const S e = dc->step(z);
     if (!is_finite(e))
-      return make_error(ErrorCode::non_finite, who, ": the prediction error overflowed at sample ", t,
+      return make_error(ErrorCode::non_finite, who, ": the prediction error overflowed at sample ", t + offset,
                         " (is C unstable?)");
-    sink(t, e);
+    sink(t, x, z, e);
   }
   return {};
+}
+
+/// Runs ε(t) of the file comment for t = 0 … N−1 on the measured u, y and hands each to
+/// `sink(t, ε)`: ε(t) = 0 for t < d, then the recursion on w = ∇ᵈy, v = ∇ᵈu, differenced
+/// sample by sample (no copy). Inputs are validated by the caller.
+template <Scalar S, class Sink>
+[[nodiscard]] Status run_prediction_error(const PolyModel<S>& m, std::span<const S> u, std::span<const S> y,
+                                          Sink&& sink, std::string_view who) noexcept {
+  auto nabla = difference_operator<S>(m.diff, who);
+  if (!nabla.ok()) return nabla.error();
+  const Polynomial<S>& del = nabla.value();
+  const auto d = static_cast<std::size_t>(m.diff);
+  const auto nk = static_cast<std::size_t>(m.nk);
+  const std::size_t head = std::min(d, y.size());
+  for (std::size_t t = 0; t < head; ++t) sink(t, S(0));
+  return prediction_error_recursion(
+      m, y.size() - head, [&](std::size_t t) { return difference_at(del, y, t + d); },
+      [&](std::size_t t) { return t >= nk ? difference_at(del, u, t + d - nk) : S(0); },
+      [&](std::size_t t, S, S, S e) { sink(t + d, e); }, who, d);
+}
+
+/// The checks and the two passes of `residuals` and `predict`: validate, run the recursion
+/// once to see that it stays finite, then once more handing each ε(t) to `write(t, ε)`.
+template <Scalar S, class Write>
+[[nodiscard]] Status checked_prediction_error(const PolyModel<S>& model, std::span<const S> u, std::span<const S> y,
+                                              std::span<S> out, Write&& write, std::string_view who) noexcept {
+  MAGCTL_TRY(check_model(model, who));
+  MAGCTL_TRY(check_signals<S>(u, y, 0, who));
+  MAGCTL_TRY(check_output<S>(y, out, "y", who));
+  MAGCTL_TRY(check_output<S>(u, out, "u", who));
+  MAGCTL_TRY(run_prediction_error(model, u, y, [](std::size_t, S) {}, who));
+  return run_prediction_error(model, u, y, write, who);
 }
 
 /// Runs y_sim(t) of the file comment and hands each to `sink(t, y_sim)`.
@@ -196,13 +221,8 @@ template <Scalar S>
 [[nodiscard]] Status residuals(const PolyModel<S>& model, std::type_identity_t<std::span<const S>> u,
                                std::type_identity_t<std::span<const S>> y,
                                std::type_identity_t<std::span<S>> e_out) noexcept {
-  constexpr std::string_view who = "residuals";
-  MAGCTL_TRY(detail::check_model(model, who));
-  MAGCTL_TRY(check_signals<S>(u, y, 0, who));
-  MAGCTL_TRY(detail::check_output<S>(y, e_out, "y", who));
-  MAGCTL_TRY(detail::check_output<S>(u, e_out, "u", who));
-  MAGCTL_TRY(detail::run_prediction_error(model, u, y, [](std::size_t, S) {}, who));
-  return detail::run_prediction_error(model, u, y, [&](std::size_t t, S e) { e_out[t] = e; }, who);
+  return detail::checked_prediction_error<S>(model, u, y, e_out, [&](std::size_t t, S e) { e_out[t] = e; },
+                                             "residuals");
 }
 
 /// One-step-ahead prediction ŷ(t | t−1) = y(t) − ε(t) from rest (file comment);
@@ -211,13 +231,8 @@ template <Scalar S>
 [[nodiscard]] Status predict(const PolyModel<S>& model, std::type_identity_t<std::span<const S>> u,
                              std::type_identity_t<std::span<const S>> y,
                              std::type_identity_t<std::span<S>> yhat_out) noexcept {
-  constexpr std::string_view who = "predict";
-  MAGCTL_TRY(detail::check_model(model, who));
-  MAGCTL_TRY(check_signals<S>(u, y, 0, who));
-  MAGCTL_TRY(detail::check_output<S>(y, yhat_out, "y", who));
-  MAGCTL_TRY(detail::check_output<S>(u, yhat_out, "u", who));
-  MAGCTL_TRY(detail::run_prediction_error(model, u, y, [](std::size_t, S) {}, who));
-  return detail::run_prediction_error(model, u, y, [&](std::size_t t, S e) { yhat_out[t] = y[t] - e; }, who);
+  return detail::checked_prediction_error<S>(
+      model, u, y, yhat_out, [&](std::size_t t, S e) { yhat_out[t] = y[t] - e; }, "predict");
 }
 
 /// Number of free parameters of a model: na + nb + nc + nd + nf, plus 1 if the intercept was
