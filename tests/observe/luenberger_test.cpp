@@ -22,8 +22,10 @@
 #include "magctl/core/concepts.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::for_each_constant;
 using cd = std::complex<double>;
 
 namespace {
@@ -90,6 +92,10 @@ TEMPLATE_TEST_CASE("LuenbergerObserver models the Observer concept", "[observe][
   STATIC_REQUIRE(Observer<LuenbergerObserver<TestType, 2>>);
   STATIC_REQUIRE(Observer<LuenbergerObserver<TestType, 1>>);
   STATIC_REQUIRE(LuenbergerObserver<TestType, 3>::state_dim == 3);
+  STATIC_REQUIRE(Observer<LuenbergerObserver<TestType, 2, ObserverForm::current>>);
+  // The form is the type's: predictor by default, static constexpr.
+  STATIC_REQUIRE(LuenbergerObserver<TestType, 2>::form() == ObserverForm::predictor);
+  STATIC_REQUIRE(LuenbergerObserver<TestType, 2, ObserverForm::current>::form() == ObserverForm::current);
 }
 
 TEMPLATE_TEST_CASE("Both forms match naive implementations of their equations", "[observe][luenberger]", float,
@@ -97,9 +103,10 @@ TEMPLATE_TEST_CASE("Both forms match naive implementations of their equations", 
   using S = TestType;
   for (double d : {n0, 0.0}) {
     const auto sys = thesis_plant<S>(d);
-    for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
+    for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+      constexpr ObserverForm form = decltype(observer_form)::value;
       const auto gain = gain_for(sys, {cd(0.6, 0.3), cd(0.6, -0.3)}, form);
-      auto obs = LuenbergerObserver<S, 2>::make(sys, gain, form).value();
+      auto obs = LuenbergerObserver<S, 2, form>::make(sys, gain).value();
       const Eigen::Vector2d x0(3, -2);
       obs.reset(x0.cast<S>());
       auto plant = DiscretePlant<S, 2>::make(sys, Vec<S, 2>(S(10), S(8))).value();
@@ -132,7 +139,7 @@ TEMPLATE_TEST_CASE("Both forms match naive implementations of their equations", 
                     << " |prediction − naive| = " << e2 << " tol " << tol);
         CHECK(ok);
       }
-    }
+    });
   }
 }
 
@@ -141,9 +148,10 @@ TEMPLATE_TEST_CASE("correct() then predict() is step(); estimate() between them 
   using S = TestType;
   for (double d : {n0, 0.0}) {
     const auto sys = thesis_plant<S>(d);
-    for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
+    for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+      constexpr ObserverForm form = decltype(observer_form)::value;
       const auto gain = gain_for(sys, {0.8, 0.7}, form);
-      auto a = LuenbergerObserver<S, 2>::make(sys, gain, form).value();
+      auto a = LuenbergerObserver<S, 2, form>::make(sys, gain).value();
       auto b = a;
       CHECK(a.estimate_uses_current_measurement() == (form == ObserverForm::current && d == 0.0));
       auto plant = DiscretePlant<S, 2>::make(sys, Vec<S, 2>(S(4), S(1))).value();
@@ -165,7 +173,59 @@ TEMPLATE_TEST_CASE("correct() then predict() is step(); estimate() between them 
         REQUIRE(a.estimate() == b.estimate());  // bitwise: the same operations
         REQUIRE(a.prediction() == b.prediction());
       }
-    }
+    });
+  }
+}
+
+TEMPLATE_TEST_CASE("advance(u, y, true) is step(u, y); advance(u, y, false) is the model-only prediction",
+                   "[observe][luenberger][protocol]", float, double) {
+  using S = TestType;
+  for (double d : {n0, 0.0}) {
+    const auto sys = thesis_plant<S>(d);
+    const Eigen::Matrix2d A = thesis_A();
+    const Eigen::Vector2d B(1, 0);
+    for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+      constexpr ObserverForm form = decltype(observer_form)::value;
+      INFO("d = " << d << ", " << to_string(form) << " form");
+      auto fused = LuenbergerObserver<S, 2, form>::make(sys, gain_for(sys, {0.7, 0.6}, form)).value();
+      fused.reset(Vec<S, 2>(S(2), S(-1)));
+      auto stepped = fused;  // the checked whole sample
+      auto split = fused;    // correct(); predict() — or predict() alone when y is not valid
+      auto plant = DiscretePlant<S, 2>::make(sys, Vec<S, 2>(S(6), S(3))).value();
+      int model_only = 0;
+      for (int k = 0; k < 300; ++k) {
+        const S u = S(eq37(k));
+        const S y = plant.step(u);
+        const bool y_valid = k % 13 != 5;  // the caller's verdict on y
+        const Eigen::Vector2d before = dbl<S>(fused.prediction());
+        fused.advance(u, y, y_valid);
+        CHECK(fused.faults() == Fault::none);  // advance raises nothing of its own
+        if (y_valid) {
+          stepped.step(u, y);
+          split.correct(y);
+          split.predict(u);
+          // bitwise: the same operations as the checked paths
+          REQUIRE(fused.prediction() == stepped.prediction());
+          REQUIRE(fused.estimate() == stepped.estimate());
+          REQUIRE(fused.prediction() == split.prediction());
+          REQUIRE(fused.estimate() == split.estimate());
+        } else {
+          // No measurement: x̂(k+1|k) = A x̂(k|k−1) + B u(k) in both forms (the current form's
+          // x̂(k|k) is then its prior x̂(k|k−1)).
+          ++model_only;
+          split.predict(u);
+          stepped.step(u, std::numeric_limits<S>::quiet_NaN());  // the checked path drops a bad y
+          REQUIRE(fused.prediction() == split.prediction());
+          REQUIRE(fused.prediction() == stepped.prediction());
+          const Eigen::Vector2d want = A * before + B * double(u);
+          const double scale = 1 + want.cwiseAbs().maxCoeff();
+          CHECK((dbl<S>(fused.prediction()) - want).cwiseAbs().maxCoeff() <=
+                8 * double(std::numeric_limits<S>::epsilon()) * scale);
+          stepped = fused;  // step() raised its flag; carry on from the same state
+        }
+      }
+      CHECK(model_only > 10);
+    });
   }
 }
 
@@ -173,8 +233,9 @@ TEMPLATE_TEST_CASE("predict() without correct() is a model-only prediction; the 
                    "[observe][luenberger][protocol]", float, double) {
   using S = TestType;
   const auto sys = thesis_plant<S>();
-  for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
-    auto obs = LuenbergerObserver<S, 2>::make(sys, gain_for(sys, {0.5, 0.5}, form), form).value();
+  for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+    constexpr ObserverForm form = decltype(observer_form)::value;
+    auto obs = LuenbergerObserver<S, 2, form>::make(sys, gain_for(sys, {0.5, 0.5}, form)).value();
     obs.reset(Vec<S, 2>(S(2), S(-1)));
     const Vec<S, 2> x = obs.prediction();
     obs.predict(S(0.5));
@@ -191,7 +252,7 @@ TEMPLATE_TEST_CASE("predict() without correct() is a model-only prediction; the 
     once.predict(S(0.1));
     CHECK(twice.prediction() == once.prediction());
     CHECK(twice.estimate() == once.estimate());
-  }
+  });
 }
 
 TEMPLATE_TEST_CASE("The error decays at the designed rate on the thesis's plant (repeated poles)",
@@ -212,7 +273,8 @@ TEMPLATE_TEST_CASE("The error decays at the designed rate on the thesis's plant 
   for (const Case& cs : {Case{0.9, 300, true}, Case{zT, 8000, false}}) {
     if (sizeof(S) == 4 && !cs.run_in_float) continue;
     const double rho = cs.rho;
-    for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
+    for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+      constexpr ObserverForm form = decltype(observer_form)::value;
       INFO("rho = " << rho << ", " << to_string(form) << " form");
       // The observer starts at 0, the plant at x0, chosen per form so that the initial error has
       // a sizeable component along F − ρI (the k ρᵏ term the rate test is about).
@@ -222,7 +284,7 @@ TEMPLATE_TEST_CASE("The error decays at the designed rate on the thesis's plant 
                                                                                                  S(std::log(rho) / T)})
                                        .value()
                                  : gain_for(sys, {rho, rho}, form);
-      auto obs = LuenbergerObserver<S, 2>::make(sys, gain, form).value();
+      auto obs = LuenbergerObserver<S, 2, form>::make(sys, gain).value();
       auto plant = DiscretePlant<S, 2>::make(sys, x0.cast<S>()).value();
 
       // The reference gain and error matrix, by coefficient matching in double.
@@ -272,7 +334,7 @@ TEMPLATE_TEST_CASE("The error decays at the designed rate on the thesis's plant 
         }
       }
       CHECK(checked_lower > 10);
-    }
+    });
   }
 }
 
@@ -284,10 +346,11 @@ TEMPLATE_TEST_CASE("The innovation includes D u: with D != 0 the estimate conver
   const double amp = 3;                // 3 V, the identification's working point
   const int steps = 1600;
 
-  for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
+  for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+    constexpr ObserverForm form = decltype(observer_form)::value;
     INFO(to_string(form) << " form");
     const Vec<S, 2> gain = gain_for(sys, {0.9, 0.9}, form);
-    auto obs = LuenbergerObserver<S, 2>::make(sys, gain, form).value();
+    auto obs = LuenbergerObserver<S, 2, form>::make(sys, gain).value();
     auto plant = DiscretePlant<S, 2>::make(sys, Vec<S, 2>(S(5), S(5))).value();
     double max_x = 0, final_err = 0;
     for (int k = 0; k < steps; ++k) {
@@ -303,7 +366,7 @@ TEMPLATE_TEST_CASE("The innovation includes D u: with D != 0 the estimate conver
     INFO("final error " << final_err << " floor " << floor << " max state " << max_x);
     CHECK(final_err <= floor);
     CHECK(final_err <= 1e-3 * max_x);
-  }
+  });
 
   // The thesis's eq. 4.3 innovation, y − C x̂, written naively: e(k+1) = F e(k) − L D u(k), so the
   // error settles into a sinusoid of amplitude |((zI − F)⁻¹ L)_i| · D · 3 at z = e^{jωT}.
@@ -337,9 +400,10 @@ TEMPLATE_TEST_CASE("Non-finite measurements and inputs are held out of the state
   const S nan = std::numeric_limits<S>::quiet_NaN(), inf = std::numeric_limits<S>::infinity();
   for (double d : {n0, 0.0}) {
     const auto sys = thesis_plant<S>(d);
-    for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
+    for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+      constexpr ObserverForm form = decltype(observer_form)::value;
       INFO("d = " << d << ", " << to_string(form) << " form");
-      auto obs = LuenbergerObserver<S, 2>::make(sys, gain_for(sys, {0.8, 0.8}, form), form).value();
+      auto obs = LuenbergerObserver<S, 2, form>::make(sys, gain_for(sys, {0.8, 0.8}, form)).value();
       auto plant = DiscretePlant<S, 2>::make(sys, Vec<S, 2>(S(10), S(-5))).value();
       CHECK(obs.faults() == Fault::none);
       double err = 0;
@@ -372,7 +436,7 @@ TEMPLATE_TEST_CASE("Non-finite measurements and inputs are held out of the state
       }
       CHECK(obs.faults() == Fault::none);  // recovered
       CHECK(err < 1e-2);
-    }
+    });
   }
   SECTION("reset with a non-finite state") {
     const auto sys = thesis_plant<S>();
@@ -398,22 +462,23 @@ TEMPLATE_TEST_CASE("Gains whose error dynamics do not converge are refused", "[o
     const Vec<S, 2> bad(S(10), S(0));
     REQUIRE(spectral_radius2(A - dbl<S>(bad) * C) >= 1);
     REQUIRE(spectral_radius2(A - dbl<S>(bad) * (C * A)) >= 1);
-    for (ObserverForm form : {ObserverForm::predictor, ObserverForm::current}) {
-      auto r = LuenbergerObserver<S, 2>::make(sys, bad, form);
+    for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+      constexpr ObserverForm form = decltype(observer_form)::value;
+      auto r = LuenbergerObserver<S, 2, form>::make(sys, bad);
       REQUIRE_FALSE(r.ok());
       CHECK(r.error().code == ErrorCode::unstable);
       CHECK_THAT(std::string(r.error().what()), Catch::Contains("spectral radius") && Catch::Contains(">= 1"));
       CHECK_THAT(std::string(r.error().what()),
                  Catch::Contains(form == ObserverForm::predictor ? "A - L C" : "A - M C A"));
-    }
+    });
   }
   SECTION("a gain stable in one form may not be in the other") {
     // L for poles 0.2, 0.2 used as M: A − L C A.
     const Vec<S, 2> L = gain_for(sys, {0.2, 0.2}, ObserverForm::predictor);
     const double rho_cur = spectral_radius2(A - dbl<S>(L) * (C * A));
-    auto r = LuenbergerObserver<S, 2>::make(sys, L, ObserverForm::current);
+    auto r = LuenbergerObserver<S, 2, ObserverForm::current>::make(sys, L);
     CHECK(r.ok() == (rho_cur < 1));
-    auto p = LuenbergerObserver<S, 2>::make(sys, L, ObserverForm::predictor);
+    auto p = LuenbergerObserver<S, 2>::make(sys, L);
     REQUIRE(p.ok());
     // A double pole moves by about √(κ ε ‖L‖‖C‖) under rounding.
     CHECK(double(p->error_spectral_radius()) ==
