@@ -5,15 +5,17 @@
 #include <complex>
 #include <limits>
 #include <numbers>
-#include <string_view>
 #include <vector>
 
 #include "magctl/control/error_feedback.hpp"
 #include "magctl/core/concepts.hpp"
 #include "magctl/model/polynomial.hpp"
 #include "magctl/model/transfer_function.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::for_each_constant;
+using magctl::test::mentions;
 
 static_assert(ErrorFeedbackLaw<Pid<float>> && ErrorFeedbackLaw<Pid<double>>);
 static_assert(ErrorFeedbackLaw<IncrementalPid<float>> && ErrorFeedbackLaw<IncrementalPid<double>>);
@@ -23,8 +25,6 @@ static_assert(Controller<Pid<double>> && Controller<IncrementalPid<float>>);
 static_assert(!ErrorFeedbackLaw<OutputLimiter<double>>);
 
 namespace {
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
 
 // ---- The thesis's plant (SEED-NOTES errata 1, 2): discrete, 4 kHz, num/den corrected ----
 constexpr double fs = 4000, ts = 1 / fs, f_ref = 50, amplitude = 30;  // Hz, s, Hz, µm
@@ -214,22 +214,22 @@ TEMPLATE_TEST_CASE("ErrorFeedbackController equals the law with the same limits 
                    float, double) {
   using S = TestType;
   const PidParams<S> gains{.kp = 1, .ki = 50, .kd = S(0.001), .sample_time = S(0.001), .filter_tf = S(0.002)};
-  for (AntiWindup aw : {AntiWindup::none, AntiWindup::clamping, AntiWindup::back_calculation}) {
+  for_each_constant<AntiWindup::none, AntiWindup::clamping, AntiWindup::back_calculation>([&](auto anti_windup) {
+    constexpr AntiWindup aw = decltype(anti_windup)::value;
     auto free_gains = gains;
-    free_gains.anti_windup = aw;
     free_gains.kt = 100;
     auto limited = free_gains;
     limited.limits = {S(-1), S(2)};
     limited.max_rate = S(0.05);
-    auto alone = Pid<S>::make(limited).value();
-    auto composed = make_error_feedback(Pid<S>::make(free_gains), Limits<S>{S(-1), S(2)}, S(0.05)).value();
+    auto alone = Pid<S, aw>::make(limited).value();
+    auto composed = make_error_feedback(Pid<S, aw>::make(free_gains), Limits<S>{S(-1), S(2)}, S(0.05)).value();
     for (int k = 0; k < 2000; ++k) {
       const S r = S(3) * std::sin(S(0.01) * S(k));
       const S y = S(0.4) * std::sin(S(0.01) * S(k) - S(0.3));
       REQUIRE(composed.step(r, y) == alone.step(r, y));
       REQUIRE(composed.faults() == alone.faults());
     }
-  }
+  });
   auto inc_alone = IncrementalPid<S>::make({.kp = 1, .ki = 50, .sample_time = S(0.001), .limits = {S(-1), S(1)}}).value();
   auto inc_composed =
       make_error_feedback(IncrementalPid<S>::make({.kp = 1, .ki = 50, .sample_time = S(0.001)}), Limits<S>{S(-1), S(1)})

@@ -7,25 +7,18 @@
 
 #include "magctl/control/pid.hpp"
 #include "magctl/control/pid_incremental.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::mentions;
+using magctl::test::near;
 
 namespace {
 
 template <class S>
 IncrementalPid<S> make_inc(const IncrementalPidParams<S>& p) {
-  auto made = IncrementalPid<S>::make(p);
-  INFO(made.error().what());
-  REQUIRE(made.ok());
-  return made.value();
+  return magctl::test::made(IncrementalPid<S>::make(p));
 }
-
-template <class S>
-Approx near(S x) {
-  return Approx(x).epsilon(std::is_same_v<S, float> ? 2e-5 : 1e-12).margin(std::is_same_v<S, float> ? 2e-5 : 1e-12);
-}
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
 
 }  // namespace
 
@@ -61,12 +54,8 @@ TEMPLATE_TEST_CASE("IncrementalPid equals the positional form while unsaturated"
   using S = TestType;
   const S t = S(1.0 / 4000);
   auto inc = make_inc<S>({.kp = S(0.45), .ki = 50, .kd = S(1e-5), .sample_time = t});
-  auto pos = Pid<S>::make({.kp = S(0.45),
-                           .ki = 50,
-                           .kd = S(1e-5),
-                           .sample_time = t,
-                           .integral_rule = IntegralRule::trapezoidal,
-                           .anti_windup = AntiWindup::none})
+  auto pos = Pid<S, AntiWindup::none>::make(
+                 {.kp = S(0.45), .ki = 50, .kd = S(1e-5), .sample_time = t, .integral_rule = IntegralRule::trapezoidal})
                  .value();
   std::mt19937 gen(7);
   std::uniform_real_distribution<double> noise(-1, 1);

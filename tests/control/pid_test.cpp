@@ -6,25 +6,18 @@
 #include <vector>
 
 #include "magctl/control/pid.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::mentions;
+using magctl::test::near;
 
 namespace {
 
-template <class S>
-Pid<S> make_pid(const PidParams<S>& p) {
-  auto made = Pid<S>::make(p);
-  INFO(made.error().what());
-  REQUIRE(made.ok());
-  return made.value();
+template <class S, AntiWindup AW = AntiWindup::clamping>
+Pid<S, AW> make_pid(const PidParams<S>& p) {
+  return magctl::test::made(Pid<S, AW>::make(p));
 }
-
-template <class S>
-Approx near(S x) {
-  return Approx(x).epsilon(std::is_same_v<S, float> ? 2e-5 : 1e-12).margin(std::is_same_v<S, float> ? 2e-5 : 1e-12);
-}
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
 
 template <class S>
 bool same_state(const PidState<S>& a, const PidState<S>& b) {
@@ -145,7 +138,7 @@ TEMPLATE_TEST_CASE("Pid anti-windup on a held error: integrator bounds and recov
   using S = TestType;
   // kp = 1, ki T = 0.1, limits ±2; e = +1 for 200 samples, then e = −1.
   const PidParams<S> base{.kp = 1, .ki = 10, .sample_time = S(0.01), .limits = {S(-2), S(2)}};
-  auto run = [&](Pid<S>& pid, S& integral_max) {
+  auto run = [&](auto& pid, S& integral_max) {
     integral_max = 0;
     for (int k = 0; k < 200; ++k) {
       (void)pid.step(S(1), S(0));
@@ -160,9 +153,7 @@ TEMPLATE_TEST_CASE("Pid anti-windup on a held error: integrator bounds and recov
   };
 
   // No anti-windup: the naive PI written in the test, and the Pid with AntiWindup::none.
-  auto none_params = base;
-  none_params.anti_windup = AntiWindup::none;
-  auto none = make_pid(none_params);
+  auto none = make_pid<S, AntiWindup::none>(base);
   NaivePi<S> naive{1, 10, S(0.01), -2, 2};
   for (int k = 0; k < 600; ++k) {
     const S r = k < 200 ? S(1) : S(-1);
@@ -178,9 +169,8 @@ TEMPLATE_TEST_CASE("Pid anti-windup on a held error: integrator bounds and recov
 
   // Clamping: integration stops once v would exceed 2, so I ≤ hi − kp e = 1 (here 0.95); the
   // first reversed sample gives v = −1 + 0.95 = −0.05, inside the limits at once.
-  auto clamp_params = base;
-  clamp_params.anti_windup = AntiWindup::clamping;
-  auto clamping = make_pid(clamp_params);
+  auto clamping = make_pid<S, AntiWindup::clamping>(base);
+  STATIC_REQUIRE(std::is_same_v<decltype(clamping), Pid<S>>);  // clamping is the default
   S i_clamp = 0;
   const int stuck_clamp = run(clamping, i_clamp);
   CHECK(i_clamp <= S(1));
@@ -190,9 +180,8 @@ TEMPLATE_TEST_CASE("Pid anti-windup on a held error: integrator bounds and recov
   // Back-calculation, kt = 20/s: I settles where ki T e + kt T (hi − v) = 0, i.e.
   // I* = hi − kp e − ki T e + (ki/kt) e = 2 − 1 − 0.1 + 0.5 = 1.4.
   auto bc_params = base;
-  bc_params.anti_windup = AntiWindup::back_calculation;
   bc_params.kt = 20;
-  auto back = make_pid(bc_params);
+  auto back = make_pid<S, AntiWindup::back_calculation>(bc_params);
   for (int k = 0; k < 200; ++k) (void)back.step(S(1), S(0));
   CHECK(back.state().integral == near(S(1.4)));
   CHECK(has(back.faults(), Fault::saturated));
@@ -222,12 +211,11 @@ TEMPLATE_TEST_CASE("Pid anti-windup recovers faster than a naive PI in a saturat
   const int k_naive = recovery([&](S r, S y) { return naive.step(r - y); });
   auto clamping = make_pid<S>({.kp = kp, .ki = ki, .sample_time = t, .limits = {S(-1.2), S(1.2)}});
   const int k_clamp = recovery([&](S r, S y) { return clamping.step(r, y); });
-  auto back = make_pid<S>({.kp = kp,
-                           .ki = ki,
-                           .sample_time = t,
-                           .anti_windup = AntiWindup::back_calculation,
-                           .kt = ki / kp,  // Tt = Ti = kp/ki, a common choice for a PI
-                           .limits = {S(-1.2), S(1.2)}});
+  auto back = make_pid<S, AntiWindup::back_calculation>({.kp = kp,
+                                                          .ki = ki,
+                                                          .sample_time = t,
+                                                          .kt = ki / kp,  // Tt = Ti = kp/ki, a common choice for a PI
+                                                          .limits = {S(-1.2), S(1.2)}});
   const int k_back = recovery([&](S r, S y) { return back.step(r, y); });
   CAPTURE(k_naive, k_clamp, k_back);
   CHECK(k_naive < 3000);
@@ -454,7 +442,6 @@ TEMPLATE_TEST_CASE("Pid refuses invalid parameters, naming them", "[control][pid
       {[](PidParams<S>& p) { p.c = -1; }, ErrorCode::invalid_argument, "c = -1"},
       {[](PidParams<S>& p) { p.kt = -1; }, ErrorCode::invalid_argument, "kt = -1"},
       {[](PidParams<S>& p) { p.kt = 2000; }, ErrorCode::invalid_argument, "kt"},  // kt T > 1
-      {[](PidParams<S>& p) { p.anti_windup = AntiWindup::back_calculation; }, ErrorCode::invalid_argument, "kt"},
       {[](PidParams<S>& p) { p.limits = {4, -4}; }, ErrorCode::invalid_argument, "limits.lo = 4"},
       {[](PidParams<S>& p) { p.limits = {-4, std::numeric_limits<S>::quiet_NaN()}; }, ErrorCode::non_finite,
        "limits.hi"},
@@ -470,14 +457,22 @@ TEMPLATE_TEST_CASE("Pid refuses invalid parameters, naming them", "[control][pid
     CHECK(mentions(made.error(), "Pid: "));
     CHECK(mentions(made.error(), c.name));
   }
+  // Back-calculation (now a type) needs a tracking gain: kt = 0 is refused for it alone.
+  {
+    auto made = Pid<S, AntiWindup::back_calculation>::make(base);
+    REQUIRE_FALSE(made.ok());
+    CHECK(made.error().code == ErrorCode::invalid_argument);
+    CHECK(mentions(made.error(), "Pid: "));
+    CHECK(mentions(made.error(), "kt"));
+    CHECK(Pid<S, AntiWindup::none>::make(base).ok());
+  }
   // Boundary values that are allowed.
   PidParams<S> edge = base;
   edge.filter_tf = S(0.0005);  // exactly T/2
   edge.kt = S(1000);           // exactly 1/T
-  edge.anti_windup = AntiWindup::back_calculation;
   edge.b = 0;
   edge.c = 1;
-  CHECK(Pid<S>::make(edge).ok());
+  CHECK(Pid<S, AntiWindup::back_calculation>::make(edge).ok());
 }
 
 TEMPLATE_TEST_CASE("Pid propose evaluates the next request without changing anything", "[control][pid]", float,

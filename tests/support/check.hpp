@@ -5,6 +5,8 @@
 #include <type_traits>
 #include <utility>
 
+#include <catch2/catch.hpp>
+
 #include "magctl/core/error.hpp"
 
 namespace magctl::test {
@@ -12,6 +14,20 @@ namespace magctl::test {
 /// True if the error's message contains `what` (a parameter name, a rule, a number).
 [[nodiscard]] inline bool mentions(const Error& e, std::string_view what) {
   return e.what().find(what) != std::string_view::npos;
+}
+
+/// The value of a Result that must hold one; otherwise the test fails showing the error's message.
+template <class T>
+[[nodiscard]] T made(Result<T> r) {
+  INFO(r.error().what());
+  REQUIRE(r.ok());
+  return std::move(r).value();
+}
+
+/// Approx(x) to a few ulp of S: relative and absolute 2e-5 in float, 1e-12 in double.
+template <class S>
+[[nodiscard]] Approx near(S x) {
+  return Approx(x).epsilon(std::is_same_v<S, float> ? 2e-5 : 1e-12).margin(std::is_same_v<S, float> ? 2e-5 : 1e-12);
 }
 
 /// A tolerance by scalar type: `dbl` for double, `flt` for float (rounding is 2^29 times coarser).
