@@ -311,11 +311,14 @@ struct PidCase {
     S step(const Sample<S>& s) noexcept { return pid.step(s.r, s.y); }
   };
 
+  /// The library's semantics: feed-forward input (0 here, still a value), manual mode (a
+  /// run-time mode, off), the last inputs kept for bumpless gain changes, fault flags.
   struct Scalar {
     S kp, b, c, ci0, ci1, ad, bd;
     ScalarLimiter<S> lim;
-    S integral = 0, deriv = 0, e_prev = 0, ed_prev = 0;
-    bool fault = false;
+    S integral = 0, deriv = 0, e_prev = 0, ed_prev = 0, r_prev = 0, y_prev = 0;
+    S feedforward = 0, manual_u = 0;
+    bool manual = false, fault = false;
     Scalar() {
       const auto p = pid_params<S>();
       const S t = p.sample_time, tf = p.filter_tf;
@@ -332,17 +335,21 @@ struct PidCase {
       const S p = kp * (b * s.r - s.y);
       const S d = ad * deriv + bd * (ed - ed_prev);
       const S di = ci0 * e + ci1 * e_prev;
-      const S v = p + integral + di + d;
-      if (!std::isfinite(v)) {
-        fault = true;
-        return lim.u;
+      const S v = (p + di + d + feedforward) + integral;
+      fault = !std::isfinite(v);
+      if (manual) {
+        const S u = lim.apply(manual_u);
+        if (!fault) integral = u - p - d - feedforward;
+        return u;
       }
-      fault = false;
+      if (fault) return lim.u;
       const S u = lim.apply(v);
-      if (!(u != v && di * (v - u) > S(0))) integral += di;  // clamping anti-windup
+      if (!(di * (v - u) > S(0))) integral += di;  // clamping anti-windup
       deriv = d;
       e_prev = e;
       ed_prev = ed;
+      r_prev = s.r;
+      y_prev = s.y;
       return u;
     }
   };
@@ -398,10 +405,13 @@ struct IncrementalPidCase {
     S step(const Sample<S>& s) noexcept { return pid.step(s.r, s.y); }
   };
 
+  /// The library's semantics: feed-forward input (0 here, still a value) with its increment,
+  /// manual mode (off), fault flags.
   struct Scalar {
     S k0, k1, k2;
     ScalarLimiter<S> lim;
-    S e1 = 0, e2 = 0;
+    S e1 = 0, e2 = 0, feedforward = 0, ff_prev = 0, manual_u = 0;
+    bool manual = false, fault = false;
     Scalar() {
       const auto p = incremental_params<S>();
       const S t = p.sample_time;
@@ -412,11 +422,14 @@ struct IncrementalPidCase {
     }
     S step(const Sample<S>& s) {
       const S e = s.r - s.y;
-      const S v = lim.u + k0 * e + k1 * e1 + k2 * e2;
-      if (!std::isfinite(v)) return lim.u;
-      const S u = lim.apply(v);
-      e2 = e1;
-      e1 = e;
+      const S v = lim.u + k0 * e + k1 * e1 + k2 * e2 + (feedforward - ff_prev);
+      fault = !std::isfinite(v);
+      const S u = lim.apply(manual ? manual_u : v);
+      if (!fault) {
+        e2 = e1;
+        e1 = e;
+        ff_prev = feedforward;
+      }
       return u;
     }
   };
@@ -466,16 +479,20 @@ struct ObserverCase {
     }
   };
 
+  /// x' = F x + G u + L y (F = A − L C, G = B − L D: the library's form), A x + B u without y.
   struct Scalar {
-    S a11, a12, a21, a22, b1, b2, c1, c2, d, l1, l2;
+    S a11, a12, a21, a22, b1, b2, f11, f12, f21, f22, g1, g2, l1, l2;
     S x1 = 0, x2 = 0;
     bool fault = false;
     Scalar() {
       const auto m = model<S>();
       const auto l = observer_gain<S>();
       a11 = m.A()(0, 0), a12 = m.A()(0, 1), a21 = m.A()(1, 0), a22 = m.A()(1, 1);
-      b1 = m.B()(0, 0), b2 = m.B()(1, 0), c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
+      b1 = m.B()(0, 0), b2 = m.B()(1, 0);
+      const S c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
       l1 = l[0], l2 = l[1];
+      f11 = a11 - l1 * c1, f12 = a12 - l1 * c2, f21 = a21 - l2 * c1, f22 = a22 - l2 * c2;
+      g1 = b1 - l1 * d, g2 = b2 - l2 * d;
     }
     S step(const Sample<S>& s) {
       fault = !std::isfinite(s.y);
@@ -483,9 +500,14 @@ struct ObserverCase {
         fault = true;
         return x1;
       }
-      const S innovation = fault ? S(0) : s.y - (c1 * x1 + c2 * x2) - d * s.u;
-      const S n1 = a11 * x1 + a12 * x2 + (b1 * s.u + l1 * innovation);
-      const S n2 = a21 * x1 + a22 * x2 + (b2 * s.u + l2 * innovation);
+      S n1, n2;
+      if (!fault) {
+        n1 = f11 * x1 + f12 * x2 + (g1 * s.u + l1 * s.y);
+        n2 = f21 * x1 + f22 * x2 + (g2 * s.u + l2 * s.y);
+      } else {
+        n1 = a11 * x1 + a12 * x2 + b1 * s.u;
+        n2 = a21 * x1 + a22 * x2 + b2 * s.u;
+      }
       x1 = n1;
       x2 = n2;
       return x1;
@@ -493,8 +515,8 @@ struct ObserverCase {
   };
 
   struct Dynamic {
-    DynMat<S> a;
-    DynVec<S> b, l, x, next;
+    DynMat<S> a, f;
+    DynVec<S> b, g, l, x, next;
     DynRow<S> c;
     S d;
     Dynamic() {
@@ -504,14 +526,20 @@ struct ObserverCase {
       c = m.C();
       d = m.D()(0, 0);
       l = observer_gain<S>();
+      f = a - l * c;
+      g = b - l * d;
       x = DynVec<S>::Zero(2);
       next = DynVec<S>::Zero(2);
     }
     S step(const Sample<S>& s) {
       if (!std::isfinite(s.u)) return x(0);
-      const S innovation = std::isfinite(s.y) ? s.y - c.dot(x) - d * s.u : S(0);
-      next.noalias() = a * x;
-      next += b * s.u + l * innovation;
+      if (std::isfinite(s.y)) {
+        next.noalias() = f * x;
+        next += g * s.u + l * s.y;
+      } else {
+        next.noalias() = a * x;
+        next += b * s.u;
+      }
       x.swap(next);
       return x(0);
     }
@@ -522,8 +550,11 @@ struct ObserverCase {
   struct DynamicNaive : Dynamic {
     S step(const Sample<S>& s) {
       if (!std::isfinite(s.u)) return this->x(0);
-      const S innovation = std::isfinite(s.y) ? s.y - (this->c * this->x).value() - this->d * s.u : S(0);
-      this->x = this->a * this->x + this->b * s.u + this->l * innovation;
+      if (std::isfinite(s.y)) {
+        this->x = this->f * this->x + this->g * s.u + this->l * s.y;
+      } else {
+        this->x = this->a * this->x + this->b * s.u;
+      }
       return this->x(0);
     }
   };
@@ -739,8 +770,8 @@ struct ControllerCase {
   };
 
   struct Scalar {
-    // observer
-    S a11, a12, a21, a22, b1, b2, c1, c2, d, l1, l2, x1 = 0, x2 = 0;
+    // observer, in the library's form x' = F x + G u + L y
+    S a11, a12, a21, a22, b1, b2, f11, f12, f21, f22, g1, g2, l1, l2, x1 = 0, x2 = 0;
     // law
     ScalarSurface<S> surface = ScalarSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
     ScalarUeq<S> ueq = ScalarUeq<S>::make(model<S>());
@@ -753,8 +784,11 @@ struct ControllerCase {
       const auto m = model<S>();
       const auto l = observer_gain<S>();
       a11 = m.A()(0, 0), a12 = m.A()(0, 1), a21 = m.A()(1, 0), a22 = m.A()(1, 1);
-      b1 = m.B()(0, 0), b2 = m.B()(1, 0), c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
+      b1 = m.B()(0, 0), b2 = m.B()(1, 0);
+      const S c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
       l1 = l[0], l2 = l[1];
+      f11 = a11 - l1 * c1, f12 = a12 - l1 * c2, f21 = a21 - l2 * c1, f22 = a22 - l2 * c2;
+      g1 = b1 - l1 * d, g2 = b2 - l2 * d;
       const auto p = smc_params<S>(ThesisSign).switching;
       gain = p.gain;
       inv_phi = S(1) / p.boundary_layer;
@@ -776,9 +810,14 @@ struct ControllerCase {
       bool error_valid = false;
       if (started) {
         const S u = lim.u;
-        const S innovation = y_ok ? s.y - (c1 * x1 + c2 * x2) - d * u : S(0);
-        const S n1 = a11 * x1 + a12 * x2 + (b1 * u + l1 * innovation);
-        const S n2 = a21 * x1 + a22 * x2 + (b2 * u + l2 * innovation);
+        S n1, n2;
+        if (y_ok) {
+          n1 = f11 * x1 + f12 * x2 + (g1 * u + l1 * s.y);
+          n2 = f21 * x1 + f22 * x2 + (g2 * u + l2 * s.y);
+        } else {
+          n1 = a11 * x1 + a12 * x2 + b1 * u;
+          n2 = a21 * x1 + a22 * x2 + b2 * u;
+        }
         x1 = n1;
         x2 = n2;
         error_valid = y_ok;
@@ -793,8 +832,8 @@ struct ControllerCase {
   };
 
   struct Dynamic {
-    DynMat<S> a;
-    DynVec<S> b, l, x, next;
+    DynMat<S> a, f;
+    DynVec<S> b, g, l, x, next;
     DynRow<S> c;
     S d;
     DynSurface<S> surface = DynSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
@@ -810,6 +849,8 @@ struct ControllerCase {
       c = m.C();
       d = m.D()(0, 0);
       l = observer_gain<S>();
+      f = a - l * c;
+      g = b - l * d;
       x = DynVec<S>::Zero(2);
       next = DynVec<S>::Zero(2);
       const auto p = smc_params<S>(ThesisSign).switching;
@@ -827,9 +868,13 @@ struct ControllerCase {
       bool error_valid = false;
       if (started) {
         const S u = lim.u;
-        const S innovation = y_ok ? s.y - c.dot(x) - d * u : S(0);
-        next.noalias() = a * x;
-        next += b * u + l * innovation;
+        if (y_ok) {
+          next.noalias() = f * x;
+          next += g * u + l * s.y;
+        } else {
+          next.noalias() = a * x;
+          next += b * u;
+        }
         x.swap(next);
         error_valid = y_ok;
       }
@@ -855,8 +900,11 @@ struct ControllerCase {
       bool error_valid = false;
       if (this->started) {
         const S u = this->lim.u;
-        const S innovation = y_ok ? s.y - (this->c * this->x).value() - this->d * u : S(0);
-        this->x = this->a * this->x + this->b * u + this->l * innovation;
+        if (y_ok) {
+          this->x = this->f * this->x + this->g * u + this->l * s.y;
+        } else {
+          this->x = this->a * this->x + this->b * u;
+        }
         error_valid = y_ok;
       }
       this->started = true;
@@ -870,7 +918,7 @@ struct ControllerCase {
   /// The bare equations: Scalar without the non-finite guards, the fault flags and the
   /// (infinite) rate limit — the minimum any implementation of this controller executes.
   struct Minimal {
-    S a11, a12, a21, a22, b1, b2, c1, c2, d, l1, l2, x1 = 0, x2 = 0;
+    S f11, f12, f21, f22, gb1, gb2, l1, l2, x1 = 0, x2 = 0;
     S pole, gain_d, half_t, c_int, c_e, c_d1, inv_d, g1, g2, gain, inv_phi, lo, hi;
     S u = 0, r_prev = 0, e_prev = 0, integral = 0, d1 = 0, s = 0;
     int started = 0;  // samples seen, up to 2
@@ -878,9 +926,10 @@ struct ControllerCase {
     Minimal() {
       const auto m = model<S>();
       const auto l = observer_gain<S>();
-      a11 = m.A()(0, 0), a12 = m.A()(0, 1), a21 = m.A()(1, 0), a22 = m.A()(1, 1);
-      b1 = m.B()(0, 0), b2 = m.B()(1, 0), c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
       l1 = l[0], l2 = l[1];
+      f11 = m.A()(0, 0) - l1 * m.C()(0, 0), f12 = m.A()(0, 1) - l1 * m.C()(0, 1);
+      f21 = m.A()(1, 0) - l2 * m.C()(0, 0), f22 = m.A()(1, 1) - l2 * m.C()(0, 1);
+      gb1 = m.B()(0, 0) - l1 * m.D()(0, 0), gb2 = m.B()(1, 0) - l2 * m.D()(0, 0);
       const auto sf = ScalarSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
       pole = sf.pole, gain_d = sf.gain, half_t = sf.half_t, c_int = sf.c_int, c_e = sf.c_e, c_d1 = sf.c_d1;
       const auto q = ScalarUeq<S>::make(m);
@@ -897,9 +946,8 @@ struct ControllerCase {
       const S r_aligned = r_prev;
       r_prev = r;
       if (started > 0) {
-        const S innovation = y - (c1 * x1 + c2 * x2) - d * u;
-        const S n1 = a11 * x1 + a12 * x2 + (b1 * u + l1 * innovation);
-        const S n2 = a21 * x1 + a22 * x2 + (b2 * u + l2 * innovation);
+        const S n1 = f11 * x1 + f12 * x2 + (gb1 * u + l1 * y);
+        const S n2 = f21 * x1 + f22 * x2 + (gb2 * u + l2 * y);
         x1 = n1;
         x2 = n2;
         const S e = r_aligned - y;

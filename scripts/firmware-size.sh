@@ -6,11 +6,10 @@
 # magctl_control_step and of every function it reaches through calls and tail calls (found in
 # the disassembly, so it does not depend on what the compiler chose to inline). C++ functions
 # (the controller, observer, law, limiter, Eigen) count against the step budget; C library
-# functions it reaches (libm's tanhf for Switching::tanh, errno helpers) are listed apart.
-# Fails (status 1) when the production image
+# functions it reaches (libm's tanhf for a Tanh switching function, errno helpers) are listed
+# apart. Fails (status 1) when the production image
 #   - needs more than 8192 B of flash,
-#   - has a step of more than 1280 B (a regression guard; the target, 1024 B, is
-#     reported as met or missed: the step is 1118 B, see docs/firmware.md),
+#   - has a step of more than 1024 B (its whole call graph),
 #   - or either image links heap or exception support.
 # The replay image's size is reported for information only.
 set -euo pipefail
@@ -18,7 +17,7 @@ production=${1:?usage: firmware-size.sh PRODUCTION.elf [REPLAY.elf]}
 replay=${2:-}
 flash_budget=8192
 step_target=1024
-step_limit=1280
+step_limit=1024
 fail=0
 
 # step_report ELF: prints "CXX_BYTES C_BYTES C_LIST" for the closure of magctl_control_step.

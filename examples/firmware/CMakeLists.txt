@@ -4,6 +4,8 @@
 #   magctl-firmware.elf         production-shaped: controller built at boot from constants
 #                               designed offline, SysTick reads the A/D and writes the D/A;
 #                               MAGCTL_TERSE_ERRORS. Linked and sized (≤ 8 KiB flash), not run.
+#   magctl-firmware-production-replay.elf  the production image with the A/D replaced by the
+#                               recorded sequence: run under QEMU, compared with the host.
 #   magctl-firmware-replay.elf  designs the controller on the target and replays a recorded
 #                               sequence in its SysTick handler; run under QEMU, compared with
 #                               the host. Default library configuration; size for information.
@@ -41,12 +43,17 @@ if(CMAKE_SOURCE_DIR STREQUAL CMAKE_CURRENT_SOURCE_DIR)  # configured on its own:
   # The production image's configuration, shared with the probes so that they test it.
   add_library(fw_production INTERFACE)
   target_link_libraries(fw_production INTERFACE fw_common)
-  target_compile_definitions(fw_production INTERFACE MAGCTL_TERSE_ERRORS)
+  target_compile_definitions(fw_production INTERFACE MAGCTL_TERSE_ERRORS MAGCTL_FLOAT_SPECTRAL)
   set(fw_production_sources production.cpp production_boot.cpp startup.cpp no_heap.cpp)
 
   add_executable(magctl-firmware.elf ${fw_production_sources})
   target_link_libraries(magctl-firmware.elf PRIVATE fw_production)
   target_link_options(magctl-firmware.elf PRIVATE -Wl,-Map=magctl-firmware.map)
+
+  # The production image stepped on the replay sequence instead of the A/D, run under QEMU.
+  add_executable(magctl-firmware-production-replay.elf ${fw_production_sources})
+  target_link_libraries(magctl-firmware-production-replay.elf PRIVATE fw_production)
+  target_compile_definitions(magctl-firmware-production-replay.elf PRIVATE FIRMWARE_PRODUCTION_REPLAY)
 
   add_executable(magctl-firmware-replay.elf main.cpp startup.cpp no_heap.cpp)
   target_link_libraries(magctl-firmware-replay.elf PRIVATE fw_common)
@@ -77,7 +84,7 @@ endif()
 # translation unit. Built with the host program, which the firmware tests need anyway.
 add_executable(magctl-firmware-terse-test terse_test.cpp)
 target_link_libraries(magctl-firmware-terse-test PRIVATE magctl::magctl magctl_warnings)
-target_compile_definitions(magctl-firmware-terse-test PRIVATE MAGCTL_TERSE_ERRORS)
+target_compile_definitions(magctl-firmware-terse-test PRIVATE MAGCTL_TERSE_ERRORS MAGCTL_FLOAT_SPECTRAL)
 add_dependencies(magctl-firmware-host magctl-firmware-terse-test)
 add_test(NAME firmware_terse_errors COMMAND magctl-firmware-terse-test)
 find_program(MAGCTL_ARM_GXX arm-none-eabi-g++)
@@ -107,6 +114,9 @@ if(MAGCTL_QEMU_ARM)
   add_test(NAME firmware_qemu_matches_host
     COMMAND sh -c "timeout 60 ${MAGCTL_QEMU_ARM} -M mps2-an386 -nographic -monitor none -semihosting-config enable=on,target=native -kernel ${fw_bin}/magctl-firmware-replay.elf > ${fw_bin}/qemu-output.txt 2>&1 && $<TARGET_FILE:magctl-firmware-host> compare ${fw_bin}/qemu-output.txt")
   set_tests_properties(firmware_qemu_matches_host PROPERTIES FIXTURES_REQUIRED fw_image TIMEOUT 120)
+  add_test(NAME firmware_production_qemu_matches_host
+    COMMAND sh -c "timeout 60 ${MAGCTL_QEMU_ARM} -M mps2-an386 -nographic -monitor none -semihosting-config enable=on,target=native -kernel ${fw_bin}/magctl-firmware-production-replay.elf > ${fw_bin}/qemu-production-output.txt 2>&1 && $<TARGET_FILE:magctl-firmware-host> compare ${fw_bin}/qemu-production-output.txt")
+  set_tests_properties(firmware_production_qemu_matches_host PROPERTIES FIXTURES_REQUIRED fw_image TIMEOUT 120)
   add_test(NAME firmware_refuses_bad_design
     COMMAND ${CMAKE_COMMAND} -DHOST=$<TARGET_FILE:magctl-firmware-host> -DBIN=${fw_bin} -DQEMU=${MAGCTL_QEMU_ARM}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/refuse_bad_design.cmake)

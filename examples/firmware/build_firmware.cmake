@@ -20,7 +20,7 @@ execute_process(COMMAND ${CMAKE_COMMAND} -S ${SRC} -B ${BIN}
 if(rc)
   message(FATAL_ERROR "firmware configure failed (${rc})")
 endif()
-execute_process(COMMAND ${CMAKE_COMMAND} --build ${BIN} --target magctl-firmware.elf magctl-firmware-replay.elf
+execute_process(COMMAND ${CMAKE_COMMAND} --build ${BIN} --target magctl-firmware.elf magctl-firmware-replay.elf magctl-firmware-production-replay.elf
                 RESULT_VARIABLE rc)
 if(rc)
   message(FATAL_ERROR "firmware build failed (${rc})")

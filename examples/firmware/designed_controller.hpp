@@ -28,13 +28,16 @@ struct ControllerDesign {
   S l[2];         ///< observer gain L (predictor form): eig(A − L C) inside the unit circle
   S lambda;       ///< surface bandwidth λ, 1/s
   S switching_gain;
-  magctl::Switching switching;
-  S boundary_layer;  ///< φ
+  S boundary_layer;  ///< φ of the boundary layer ψ = sat(S/φ) (the switching function is a type)
   S u_min, u_max;    ///< command limits, V
 };
 
+/// The law's switching function is part of its type: the boundary layer sat(S/φ). Nothing of
+/// sign or tanh is compiled in, and the reference needs no ring (D ≠ 0: no preview).
 template <magctl::Scalar S>
-using ThesisController = magctl::ObserverController<magctl::LuenbergerObserver<S, 2>, magctl::SlidingModeLaw<S, 2>>;
+using ThesisLaw = magctl::SlidingModeLaw<S, 2, magctl::Saturation>;
+template <magctl::Scalar S>
+using ThesisController = magctl::ObserverController<magctl::LuenbergerObserver<S, 2>, ThesisLaw<S>>;
 
 /// Builds the controller of `k` through DiscreteStateSpace::make, LuenbergerObserver::make
 /// (stable error dynamics), SlidingModeLaw::make (surface, switching, equivalent control with
@@ -55,13 +58,12 @@ template <magctl::Scalar S>
   if (!model) return model.error();
   auto observer = magctl::LuenbergerObserver<S, 2>::make(*model, l);
   if (!observer) return observer.error();
-  magctl::SlidingModeParams<S> p;
+  typename ThesisLaw<S>::Params p;
   p.surface.lambda = k.lambda;
   p.surface.sample_time = k.sample_time;
   p.switching.gain = k.switching_gain;
-  p.switching.function = k.switching;
   p.switching.boundary_layer = k.boundary_layer;
-  auto law = magctl::SlidingModeLaw<S, 2>::make(*model, p);
+  auto law = ThesisLaw<S>::make(*model, p);
   if (!law) return law.error();
   return magctl::make_observer_controller(*observer, *law, magctl::Limits<S>{k.u_min, k.u_max});
 }

@@ -126,7 +126,6 @@ int write_design(const char* path, bool corrupt) {
   f.sample_time = static_cast<float>(k.sample_time);
   f.lambda = static_cast<float>(k.lambda);
   f.switching_gain = static_cast<float>(k.switching_gain);
-  f.switching = k.switching;
   f.boundary_layer = static_cast<float>(k.boundary_layer);
   f.u_min = static_cast<float>(k.u_min);
   f.u_max = static_cast<float>(k.u_max);
@@ -203,9 +202,6 @@ int write_design(const char* path, bool corrupt) {
   text += "    .l = {" + lit(f.l[0]) + ", " + lit(f.l[1]) + "},\n";
   text += "    .lambda = " + lit(f.lambda) + ",\n";
   text += "    .switching_gain = " + lit(f.switching_gain) + ",\n";
-  text += std::string("    .switching = magctl::Switching::") +
-          (f.switching == magctl::Switching::sign ? "sign" : f.switching == magctl::Switching::tanh ? "tanh" : "saturation") +
-          ",\n";
   text += "    .boundary_layer = " + lit(f.boundary_layer) + ",\n";
   text += "    .u_min = " + lit(f.u_min) + ",\n";
   text += "    .u_max = " + lit(f.u_max) + ",\n};\n\n";

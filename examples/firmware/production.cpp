@@ -10,6 +10,9 @@
 #include "board.hpp"
 #include "production.hpp"
 #include "thesis_design.hpp"
+#if defined(FIRMWARE_PRODUCTION_REPLAY)
+#include "replay_data.hpp"
+#endif
 
 namespace production {
 
@@ -44,9 +47,32 @@ extern "C" [[gnu::noinline, gnu::flatten]] float magctl_control_step(float r, fl
   return production::controller->step(r, y);
 }
 
+#if !defined(FIRMWARE_PRODUCTION_REPLAY)
 extern "C" void systick_handler() {
   const float y = measurement_um(board::converter::reg(board::converter::adc_data));
   const float r = design::reference[phase];
   phase = phase + 1 == design::reference_period ? 0 : phase + 1;
   production::write_command(magctl_control_step(r, y));
 }
+#else
+// magctl-firmware-production-replay.elf: the same image and step, but the reference and the
+// measurement come from the recorded sequence (replay_data.hpp) instead of the table and the
+// A/D, so that QEMU can run it and the host compare its commands (ctest
+// firmware_production_qemu_matches_host).
+namespace production {
+float commands[replay::length];
+volatile int next_sample = 0;
+bool replay_done() { return next_sample >= replay::length; }
+}  // namespace production
+
+extern "C" void systick_handler() {
+  const int k = production::next_sample;
+  if (k >= replay::length) return;
+  (void)measurement_um;
+  (void)phase;
+  const float u = magctl_control_step(replay::reference[k], replay::measurement[k]);
+  production::write_command(u);
+  production::commands[k] = u;
+  production::next_sample = k + 1;
+}
+#endif

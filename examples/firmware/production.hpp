@@ -13,4 +13,10 @@ extern std::optional<firmware::ThesisController<float>> controller;
 /// Writes `volts` to the D/A (rounded, clamped to its 16 bits).
 void write_command(float volts);
 
+#if defined(FIRMWARE_PRODUCTION_REPLAY)
+/// The replay variant's commands, and whether the whole recording has been stepped.
+extern float commands[];
+bool replay_done();
+#endif
+
 }  // namespace production

@@ -40,7 +40,6 @@ template <magctl::Scalar S>
   k.sample_time = mou::sample_time_s<S>;
   k.lambda = S(10);
   k.switching_gain = S(2);
-  k.switching = magctl::Switching::saturation;
   const S phi_star = k.d * k.switching_gain * (S(2) / k.sample_time + S(2) * k.lambda);
   k.boundary_layer = S(boundary_layer_factor) * phi_star;
   k.u_min = -mou::command_limit_v<S>;

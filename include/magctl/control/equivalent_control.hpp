@@ -119,7 +119,7 @@ class EquivalentControl {
   }
 
   /// Ueq(k) = (r(k+h) − g x̂(k)) / d.
-  [[nodiscard]] S compute(S reference_ahead, const Vec<S, N>& estimate) const noexcept {
+  [[nodiscard, gnu::always_inline]] S compute(S reference_ahead, const Vec<S, N>& estimate) const noexcept {
     return inv_gain_ * reference_ahead - state_gain_.dot(estimate);
   }
 

@@ -94,7 +94,7 @@ class OutputLimiter {
  public:
 
   /// Limits `v` (see the file comment), remembers the result and returns it.
-  [[nodiscard]] S apply(S v) noexcept {
+  [[nodiscard, gnu::always_inline]] S apply(S v) noexcept {
     Fault f = Fault::none;
     const S u = limit(v, f);
     faults_ = f;
@@ -103,15 +103,21 @@ class OutputLimiter {
 
   /// `apply` for composites: ORs this sample's flags into `flags` (the limiter's own
   /// `faults()` is left as it was) and stores the output.
-  [[nodiscard]] S limit(S v, Fault& flags) noexcept {
+  [[nodiscard, gnu::always_inline]] S limit(S v, Fault& flags) noexcept {
     if (!is_finite(v)) [[unlikely]] {
       flags |= Fault::non_finite_input;
       return u_;
     }
-    // min/max, not branches: two instructions, and the flag is a compare of the result.
-    S u = v < limits_.lo ? limits_.lo : v;
-    u = limits_.hi < u ? limits_.hi : u;
-    if (u != v) flags |= Fault::saturated;
+    // Branches rather than min/max: a loop is rarely at a limit, so they predict well and
+    // the common path is two compares.
+    S u = v;
+    if (u < limits_.lo) {
+      u = limits_.lo;
+      flags |= Fault::saturated;
+    } else if (limits_.hi < u) {
+      u = limits_.hi;
+      flags |= Fault::saturated;
+    }
     if constexpr (RateLimited) {  // u_ ∈ [lo, hi]: u stays in both intervals; Δmax = inf clamps nothing
       const S down = u_ - rate_, up = u_ + rate_;
       if (u < down) {

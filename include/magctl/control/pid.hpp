@@ -217,7 +217,7 @@ class Pid {
   /// NaN, such as `OutputLimiter`) instead of the own limits: what a composite calls. The
   /// integrator update sees the output `limiter` really applied.
   template <class Limiter>
-  [[nodiscard]] S step(S r, S y, S feedforward, Limiter& limiter) noexcept {
+  [[nodiscard, gnu::always_inline]] S step(S r, S y, S feedforward, Limiter& limiter) noexcept {
     const S e = r - y;
     const S ed = k_.c * r - y;
     const S p = k_.kp * (k_.b * r - y);  // difference first: r ≈ y in a loop, kp may be large

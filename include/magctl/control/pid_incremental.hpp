@@ -82,7 +82,7 @@ class IncrementalPid {
   /// One sample limited by `limiter` instead of the own limits (what a composite calls); the
   /// form accumulates the output `limiter` really applied.
   template <class Limiter>
-  [[nodiscard]] S step(S r, S y, S feedforward, Limiter& limiter) noexcept {
+  [[nodiscard, gnu::always_inline]] S step(S r, S y, S feedforward, Limiter& limiter) noexcept {
     const S e = r - y;
     const S v = st_.u_prev + k0_ * e + k1_ * st_.e1 + k2_ * st_.e2 + (feedforward - st_.ff_prev);
     const bool valid = is_finite(v);  // NaN/inf in any input, or an overflow, reaches v

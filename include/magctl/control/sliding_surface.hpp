@@ -117,7 +117,7 @@ class SlidingSurface {
 
   /// Folds in e(k) and returns S(k). `integrate = false` holds the integral this sample.
   /// A non-finite e leaves the state untouched and raises `Fault::non_finite_input`.
-  S update(S e, bool integrate = true) noexcept {
+  [[gnu::always_inline]] S update(S e, bool integrate = true) noexcept {
     if (!is_finite(e)) {
       faults_ = Fault::non_finite_input;
       return st_.s;

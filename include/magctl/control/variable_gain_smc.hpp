@@ -230,8 +230,7 @@ struct VariableGainReaching {
       if constexpr (with_model) {
         um = eq.compute(ctx.reference, xm_);
         Vec<S, N> next;
-        next.noalias() = a_ * xm_;
-        next += b_ * um;
+        next.noalias() = a_.lazyProduct(xm_) + b_ * um;
         xm_ = next;
       }
       um_ = um;

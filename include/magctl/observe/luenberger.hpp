@@ -181,7 +181,7 @@ class LuenbergerObserver {
   }
 
   /// Measurement update with y(k). See the protocol in the file comment.
-  void correct(S y) noexcept {
+  [[gnu::always_inline]] void correct(S y) noexcept {
     faults_ = Fault::none;
     st_.in_sample = true;
     if (!is_finite(y)) {
@@ -203,7 +203,7 @@ class LuenbergerObserver {
   }
 
   /// Time update with the applied input u(k); completes sample k.
-  void predict(S u) noexcept {
+  [[gnu::always_inline]] void predict(S u) noexcept {
     if (!st_.in_sample) {  // no correct() this sample: a model-only prediction
       faults_ = Fault::none;
       st_.measured = false;
@@ -233,7 +233,7 @@ class LuenbergerObserver {
 
   /// One whole sample with u(k) and y(k) of the same k: `correct(y); predict(u);` (the same
   /// state, bit for bit; `innovation()` is not computed).
-  void step(S u, S y) noexcept {
+  [[gnu::always_inline]] void step(S u, S y) noexcept {
     if constexpr (predictor) {
       faults_ = Fault::none;
       st_.in_sample = false;
@@ -332,18 +332,17 @@ class LuenbergerObserver {
   /// prior ← F prior + G u + L y (predictor, measured), A prior + B u (predictor, no
   /// measurement), A posterior + B u (current).
   [[gnu::always_inline]] void time_update(S u, S y, bool measured) noexcept {
+    // lazyProduct: a coefficient-wise product that is always inlined (GCC does not always
+    // inline the general product assignment for fixed sizes; a call per sample was measured).
     Vector next;
     if constexpr (predictor) {
       if (measured) {
-        next.noalias() = f_ * st_.prior;
-        next += g_ * u + gain_ * y;
+        next.noalias() = f_.lazyProduct(st_.prior) + g_ * u + gain_ * y;
       } else {
-        next.noalias() = model_.A() * st_.prior;
-        next += model_.B().col(0) * u;
+        next.noalias() = model_.A().lazyProduct(st_.prior) + model_.B().col(0) * u;
       }
     } else {
-      next.noalias() = model_.A() * st_.posterior;
-      next += model_.B().col(0) * u;
+      next.noalias() = model_.A().lazyProduct(st_.posterior) + model_.B().col(0) * u;
     }
     st_.prior = next;
   }
