@@ -162,9 +162,12 @@ bool common_state_finite(const C& c) {
          std::isfinite(c.law().surface().error_rate()) && std::isfinite(c.request());
 }
 
-template <class Obs, class Law>
+/// The controller with ±4 V limits; `MaxHorizon` (the reference preview it can hold) is needed
+/// by D = 0 models only.
+template <int MaxHorizon = 0, class Obs, class Law>
 auto compose(Obs obs, Law law) {
-  auto c = make_observer_controller(std::move(obs), std::move(law), mou::command_limits<typename Obs::scalar_type>());
+  auto c = make_observer_controller<Sampling::command_first, MaxHorizon>(
+      std::move(obs), std::move(law), mou::command_limits<typename Obs::scalar_type>());
   REQUIRE(c.ok());
   return std::move(c).value();
 }
@@ -175,12 +178,13 @@ TEMPLATE_TEST_CASE("Fixed-gain SMC compositions not covered elsewhere (thesis sg
                    "[guarantees][non_finite][control]", float, double) {
   using S = TestType;
   const auto model = mou::delay_free_state_space<S>();
-  for (int variant = 0; variant < 2; ++variant) {
+  // The switching function is the law's type: sgn with K = 9.5, tanh(S/φ) with K = 1.
+  auto variant_run = [&](auto psi, int variant, SwitchingParams<S> switching) {
+    using Psi = typename decltype(psi)::type;
     SlidingModeParams<S> p;
     p.surface.lambda = S(10);
-    p.switching = variant == 0 ? SwitchingParams<S>{S(9.5), Switching::sign, S(1)}
-                               : SwitchingParams<S>{S(1), Switching::tanh, S(phi)};
-    auto law = SlidingModeLaw<S, 2>::make(model, p);
+    p.switching = switching;
+    auto law = SlidingModeLaw<S, 2, Psi>::make(model, p);
     REQUIRE(law.ok());
     auto obs = LuenbergerObserver<S, 2>::make(model, thesis_gain(model));
     REQUIRE(obs.ok());
@@ -189,34 +193,26 @@ TEMPLATE_TEST_CASE("Fixed-gain SMC compositions not covered elsewhere (thesis sg
     const auto rep = run_faulty_loop(c, plant, [](const auto& cc) { return common_state_finite(cc); });
     check_report<S>(variant == 0 ? "observer + SMC sgn K = 9.5 (thesis experiment)" : "observer + SMC tanh(S/phi)",
                     rep);
-  }
+  };
+  variant_run(std::type_identity<Sign>{}, 0, {S(9.5), S(1)});
+  variant_run(std::type_identity<Tanh>{}, 1, {S(1), S(phi)});
 }
 
 TEMPLATE_TEST_CASE("Variable-gain SMC compositions survive NaN/inf: gain, layer and nominal model stay finite",
                    "[guarantees][non_finite][control]", float, double) {
   using S = TestType;
   const auto model = mou::delay_free_state_space<S>();
-  struct Variant {
-    const char* name;
-    NominalControl nominal;
-    BoundaryLayer layer;
-  };
-  const Variant variants[] = {
-      {"observer + VG-SMC eq. 4.27 (sgn, nominal model)", NominalControl::model, BoundaryLayer::none},
-      {"observer + VG-SMC (fixed layer, nominal model)", NominalControl::model, BoundaryLayer::fixed},
-      {"observer + VG-SMC (time-varying layer, observer Um)", NominalControl::observer, BoundaryLayer::time_varying},
-  };
-  for (const Variant& v : variants) {
+  // The layer and the nominal control are the law's types.
+  auto variant_run = [&]<class Layer, class Nominal>(const char* name, std::type_identity<Layer>,
+                                                      std::type_identity<Nominal>) {
     VariableGainSmcParams<S> p;
     p.surface.lambda = S(10);
-    p.nominal = v.nominal;
     p.switching.a = S(1.2);
     p.switching.gain_min = S(0.05);
     p.switching.gain_max = S(2);
-    p.switching.layer = v.layer;
     p.switching.boundary_layer = S(phi);
     p.switching.boundary_layer_min = S(phi / 10);
-    auto law = VariableGainSlidingModeLaw<S, 2>::make(model, p);
+    auto law = VariableGainSlidingModeLaw<S, 2, Layer, Nominal>::make(model, p);
     REQUIRE(law.ok());
     auto obs = LuenbergerObserver<S, 2>::make(model, thesis_gain(model));
     REQUIRE(obs.ok());
@@ -228,8 +224,14 @@ TEMPLATE_TEST_CASE("Variable-gain SMC compositions survive NaN/inf: gain, layer 
       return common_state_finite(cc) && is_finite(l.nominal_state()) && std::isfinite(l.last_nominal_control()) &&
              std::isfinite(k) && k >= S(0.05) && k <= S(2) && std::isfinite(layer) && layer > S(0);
     });
-    check_report<S>(v.name, rep);
-  }
+    check_report<S>(name, rep);
+  };
+  variant_run("observer + VG-SMC eq. 4.27 (sgn, nominal model)", std::type_identity<Sign>{},
+              std::type_identity<NominalModel>{});
+  variant_run("observer + VG-SMC (fixed layer, nominal model)", std::type_identity<Saturation>{},
+              std::type_identity<NominalModel>{});
+  variant_run("observer + VG-SMC (time-varying layer, observer Um)", std::type_identity<TimeVaryingLayer>{},
+              std::type_identity<NominalObserver>{});
 }
 
 TEMPLATE_TEST_CASE("Super-twisting composition survives NaN/inf: its integral state stays finite and bounded",
@@ -238,9 +240,9 @@ TEMPLATE_TEST_CASE("Super-twisting composition survives NaN/inf: its integral st
   const auto model = mou::delay_free_state_space<S>();
   SuperTwistingLawParams<S> p;
   p.surface.lambda = S(10);
-  p.k1 = S(1e-3);
-  p.k2 = S(100);
-  p.integrator_limit = S(1);
+  p.switching.k1 = S(1e-3);
+  p.switching.k2 = S(100);
+  p.switching.integrator_limit = S(1);
   auto law = SuperTwistingLaw<S, 2>::make(model, p);
   REQUIRE(law.ok());
   auto obs = LuenbergerObserver<S, 2>::make(model, thesis_gain(model));
@@ -259,15 +261,15 @@ TEMPLATE_TEST_CASE("Dead-time (horizon 3) and measure_first compositions survive
   using S = TestType;
   SlidingModeParams<S> p;
   p.surface.lambda = S(10);
-  p.switching = {S(1), Switching::saturation, S(phi)};
+  p.switching = {S(1), S(phi)};  // sat(S/φ)
 
   SECTION("the faithful 5-state model (D = 0, 3-sample dead time), reference previewed 3 samples") {
     const auto model = mou::faithful_state_space<S>();
-    auto law = SlidingModeLaw<S, 5>::make(model, p);
+    auto law = SlidingModeLaw<S, 5, Saturation>::make(model, p);
     REQUIRE(law.ok());
     auto obs = LuenbergerObserver<S, 5>::make(model, fast_gain(model));
     REQUIRE(obs.ok());
-    auto c = compose(*obs, *law);
+    auto c = compose<8>(*obs, *law);
     REQUIRE(c.horizon() == 3);
     auto plant = DiscretePlant<S, 5>::make(model).value();
     check_report<S>("observer<5> + SMC, horizon 3",
@@ -277,11 +279,11 @@ TEMPLATE_TEST_CASE("Dead-time (horizon 3) and measure_first compositions survive
     const auto full = mou::delay_free_state_space<S>();
     const auto model =
         DiscreteStateSpace<S, 2>::make(full.A(), full.B(), full.C(), Mat<S, 1, 1>::Zero(), full.sample_time()).value();
-    auto law = SlidingModeLaw<S, 2>::make(model, p);
+    auto law = SlidingModeLaw<S, 2, Saturation>::make(model, p);
     REQUIRE(law.ok());
-    auto obs = LuenbergerObserver<S, 2>::make(model, fast_gain(model, ObserverForm::current), ObserverForm::current);
+    auto obs = LuenbergerObserver<S, 2, ObserverForm::current>::make(model, fast_gain(model, ObserverForm::current));
     REQUIRE(obs.ok());
-    auto c = make_observer_controller<Sampling::measure_first>(*obs, *law, mou::command_limits<S>());
+    auto c = make_observer_controller<Sampling::measure_first, 8>(*obs, *law, mou::command_limits<S>());
     REQUIRE(c.ok());
     REQUIRE(c->horizon() == 1);
     auto plant = DiscretePlant<S, 2>::make(model).value();
@@ -314,13 +316,12 @@ TEMPLATE_TEST_CASE("The thesis's PID controller and a back-calculating, rate-lim
   constexpr S T = S(1) / S(4000);
   auto thesis = make_error_feedback(IncrementalPid<S>::make({.kp = S(0.45), .kd = S(1e-5), .sample_time = T}),
                                     mou::command_limits<S>());
-  auto aw = make_error_feedback(Pid<S>::make({.kp = S(0.2),
-                                              .ki = S(300),
-                                              .kd = S(1e-5),
-                                              .sample_time = T,
-                                              .filter_tf = T,
-                                              .anti_windup = AntiWindup::back_calculation,
-                                              .kt = S(1000)}),
+  auto aw = make_error_feedback(Pid<S, AntiWindup::back_calculation>::make({.kp = S(0.2),
+                                                                          .ki = S(300),
+                                                                          .kd = S(1e-5),
+                                                                          .sample_time = T,
+                                                                          .filter_tf = T,
+                                                                          .kt = S(1000)}),
                                 mou::command_limits<S>(), S(0.05));
   REQUIRE(thesis.ok());
   REQUIRE(aw.ok());
