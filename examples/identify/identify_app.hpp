@@ -31,6 +31,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -38,6 +39,7 @@
 #include "../common/csv.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/ident/arx.hpp"
+#include "magctl/ident/difference.hpp"
 #include "magctl/ident/pem.hpp"
 #include "magctl/ident/poly_model.hpp"
 #include "magctl/ident/predict.hpp"
@@ -264,20 +266,6 @@ struct IdentifyReport {
 /// Condition numbers above this draw a warning (see docs/tools.md, "Warnings").
 inline constexpr double ill_conditioned = 1e4;
 
-namespace detail {
-
-/// ∇ᵈx from the d-th sample on (length N − d).
-inline std::vector<double> difference(std::span<const double> x, int d) {
-  std::vector<double> v(x.begin(), x.end());
-  for (int k = 0; k < d; ++k) {
-    for (std::size_t t = v.size(); t-- > 1;) v[t] -= v[t - 1];
-    if (!v.empty()) v.erase(v.begin());
-  }
-  return v;
-}
-
-}  // namespace detail
-
 /// Fits the model the options ask for to (u, y) and assesses it. Errors (exit 1) carry the
 /// library's message.
 [[nodiscard]] inline Result<IdentifyReport> identify(const IdentifyOptions& o, std::span<const double> u,
@@ -291,8 +279,12 @@ inline std::vector<double> difference(std::span<const double> x, int d) {
   std::vector<double> du, dy;
   std::span<const double> ur = u, yr = y;
   if (o.diff > 0) {
-    du = detail::difference(u, o.diff);
-    dy = detail::difference(y, o.diff);
+    auto dur = ident::difference<double>(u, o.diff);
+    if (!dur.ok()) return dur.error();
+    auto dyr = ident::difference<double>(y, o.diff);
+    if (!dyr.ok()) return dyr.error();
+    du = std::move(dur.value());
+    dy = std::move(dyr.value());
     ur = du;
     yr = dy;
   }

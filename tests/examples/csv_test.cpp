@@ -169,7 +169,8 @@ TEST_CASE("CSV: files — unreadable paths are io_error naming the file", "[exam
 }
 
 TEST_CASE("CSV: a very long file name keeps its tail and the location", "[examples][csv]") {
-  const std::string name = std::string(300, 'd') + "/data.csv";
+  std::string name(300, 'd');  // built in place: GCC 12's -Warray-bounds misfires on string + literal
+  name.append("/data.csv");
   const auto m = error_of("u\nz\n", name);
   CHECK(starts_with(m, "..."));
   CHECK(m.find("/data.csv:2:1: column 'u': 'z' is not a number") != std::string::npos);

@@ -147,34 +147,23 @@ TEMPLATE_TEST_CASE("simulate matches the noise-free difference equation", "[iden
   const int n = 300;
   const auto ud = cast<S>(white(n, 1.0, 21));
   const std::vector<double> u(ud.begin(), ud.end());
+  // x = B/F u(t − nk) from rest, by the forward generator of the support header.
+  auto input_path = [&](PolyCoeffs k) {
+    k.a = k.c = k.d = {1.0};
+    k.diff = 0;
+    k.mu = 0.0;
+    return simulate_poly(k, u, std::vector<double>(u.size(), 0.0));
+  };
 
   SECTION("output error with intercept: y = B/F u(t−nk) + μ") {
-    PolyCoeffs k;
-    k.b = {0.5, 0.3};
-    k.f = {1.0, -1.5, 0.7};
-    k.nk = 1;
-    k.mu = 0.9;
-    k = rounded<S>(k);
-    std::vector<double> x(n, 0.0);
-    for (int t = 0; t < n; ++t) {
-      double s = 0.0;
-      for (int j = 0; j < 2; ++j)
-        if (t - k.nk - j >= 0) s += k.b[j] * u[t - k.nk - j];
-      for (int i = 1; i <= 2; ++i)
-        if (t - i >= 0) s -= k.f[i] * x[t - i];
-      x[t] = s;
-    }
+    const auto k = rounded<S>(PolyCoeffs{.b = {0.5, 0.3}, .f = {1.0, -1.5, 0.7}, .nk = 1, .mu = 0.9});
+    const auto x = input_path(k);
     std::vector<S> ys(n);
     REQUIRE(simulate(to_model<S>(k, ModelKind::oe), ud, ys).ok());
     for (int t = 0; t < n; ++t) CHECK(double(ys[t]) == Approx(x[t] + k.mu).margin(tol<S>(1e-10, 2e-4) * 20));
   }
   SECTION("ARX: A y = B u(t−nk) + μ, noise-free, from rest") {
-    PolyCoeffs k;
-    k.a = {1.0, -1.2, 0.5};
-    k.b = {0.8, -0.3};
-    k.nk = 0;
-    k.mu = 0.4;
-    k = rounded<S>(k);
+    const auto k = rounded<S>(PolyCoeffs{.a = {1.0, -1.2, 0.5}, .b = {0.8, -0.3}, .nk = 0, .mu = 0.4});
     std::vector<double> y(n, 0.0);
     for (int t = 0; t < n; ++t) {
       double s = k.mu + k.b[0] * u[t] + (t >= 1 ? k.b[1] * u[t - 1] : 0.0);
@@ -187,21 +176,8 @@ TEMPLATE_TEST_CASE("simulate matches the noise-free difference equation", "[iden
     for (int t = 0; t < n; ++t) CHECK(double(ys[t]) == Approx(y[t]).margin(tol<S>(1e-10, 2e-4) * 20));
   }
   SECTION("d = 1: the input path is B/F u; the intercept becomes the drift μ(t + 1)") {
-    PolyCoeffs k;
-    k.b = {1.0, 0.5};
-    k.f = {1.0, -0.7};
-    k.nk = 2;
-    k.diff = 1;
-    k.mu = 0.02;
-    k = rounded<S>(k);
-    std::vector<double> x(n, 0.0);
-    for (int t = 0; t < n; ++t) {
-      double s = 0.0;
-      for (int j = 0; j < 2; ++j)
-        if (t - k.nk - j >= 0) s += k.b[j] * u[t - k.nk - j];
-      if (t >= 1) s -= k.f[1] * x[t - 1];
-      x[t] = s;
-    }
+    const auto k = rounded<S>(PolyCoeffs{.b = {1.0, 0.5}, .f = {1.0, -0.7}, .nk = 2, .diff = 1, .mu = 0.02});
+    const auto x = input_path(k);
     std::vector<S> ys(n);
     REQUIRE(simulate(to_model<S>(k, ModelKind::bj), ud, ys).ok());
     for (int t = 0; t < n; ++t) CHECK(double(ys[t]) == Approx(x[t] + k.mu * (t + 1)).margin(tol<S>(1e-10, 2e-4) * 50));

@@ -16,10 +16,10 @@
 /// with condition 10⁸ loses 8 digits, not 16 (Golub & Van Loan, Matrix Computations, §5.3;
 /// Ljung, System Identification, 2nd ed. 1999, §4.2 and §7.3).
 ///
-/// Method. The augmented regressor [Φ y] is scaled column-by-column to unit norm and reduced
-/// chunk by chunk (`chunk_rows` rows at a time, stacked under the running triangular factor)
-/// with Eigen's Householder QR, so the full N×p regressor is never formed: memory is
-/// O(chunk_rows·p), not O(N·p). The result is the (p+1)×(p+1) triangular factor
+/// Method (the layer's equilibrated least-squares core, ident/detail/least_squares.hpp). The
+/// augmented regressor [Φ y] is scaled column-by-column to unit norm and reduced chunk by
+/// chunk (512 rows at a time, stacked under the running triangular factor) by Householder
+/// reflections, so the full N×p regressor is never formed: memory is O(512·p), not O(N·p). The result is the (p+1)×(p+1) triangular factor
 /// [R z; 0 ρ] with Φ = Q R, z = Q₁ᵀy and ρ² = ‖y − Φθ̂‖² (the residual sum of squares). Then
 ///
 ///     θ̂ = R⁻¹ z,   σ̂² = ρ² / (rows − p),   cov θ̂ = σ̂² (RᵀR)⁻¹ = σ̂² R⁻¹R⁻ᵀ
