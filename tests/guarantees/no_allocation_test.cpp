@@ -61,6 +61,7 @@
 #include "magctl/model/transfer_function.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
+#include "support/check.hpp"
 
 #ifdef NDEBUG
 #error "no_allocation_test needs assertions: Eigen's EIGEN_RUNTIME_NO_MALLOC check is an eigen_assert"
@@ -212,6 +213,8 @@ void operator delete(void* p, std::align_val_t, const std::nothrow_t&) noexcept 
 void operator delete[](void* p, std::align_val_t, const std::nothrow_t&) noexcept { raw_free(p); }
 
 using namespace magctl;
+using magctl::test::for_each_constant;
+using magctl::test::for_each_type;
 namespace mou = magctl::presets::mou2002;
 
 namespace {
@@ -492,10 +495,10 @@ TEMPLATE_TEST_CASE("observe/: LuenbergerObserver in both forms steps without the
   };
   auto pred = LuenbergerObserver<S, 2>::make(model, observer_gain_from_s(model)).value();
   run("LuenbergerObserver<2> predictor, D != 0, thesis poles", pred);
-  auto cur = LuenbergerObserver<S, 2>::make(model, fast_gain(model, ObserverForm::current), ObserverForm::current).value();
+  using Current2 = LuenbergerObserver<S, 2, ObserverForm::current>;
+  auto cur = Current2::make(model, fast_gain(model, ObserverForm::current)).value();
   run("LuenbergerObserver<2> current, D != 0", cur);
-  auto cur0 =
-      LuenbergerObserver<S, 2>::make(model0, fast_gain(model0, ObserverForm::current), ObserverForm::current).value();
+  auto cur0 = Current2::make(model0, fast_gain(model0, ObserverForm::current)).value();
   run("LuenbergerObserver<2> current, D = 0", cur0);
   auto pred5 = LuenbergerObserver<S, 5>::make(model5, fast_gain(model5)).value();
   run("LuenbergerObserver<5> predictor", pred5);
@@ -510,6 +513,21 @@ TEMPLATE_TEST_CASE("observe/: LuenbergerObserver in both forms steps without the
                         cur0.predict(sig.u[i]);
                       }
                     }));
+  // The composed controllers' fused sample (the caller has tested y).
+  auto run_advance = [&](const char* what, auto& obs) {
+    require_heap_free(what, heap_calls_in([&] {
+                        for (int k = 0; k < steps; ++k) {
+                          const std::size_t i = static_cast<std::size_t>(k) % table;
+                          const bool y_valid = i % 97 != 13;
+                          obs.advance(sig.u[i], y_valid ? sig.y[i] : sig.y_faulty[i], y_valid);
+                          sink += obs.prediction()[0];
+                        }
+                        obs.reset();
+                      }));
+  };
+  run_advance("LuenbergerObserver<2>::advance, predictor", pred);
+  run_advance("LuenbergerObserver<2>::advance, current, D != 0", cur);
+  run_advance("LuenbergerObserver<5>::advance, predictor", pred5);
   CHECK(std::isfinite(sink));
 }
 
@@ -536,17 +554,16 @@ TEMPLATE_TEST_CASE("control/: Pid, IncrementalPid, OutputLimiter and ErrorFeedba
   // The thesis's PID (§4.2): Kp = 0.45, Ki = 0, Kd = 1e-5, ±4 V.
   auto pid = Pid<S>::make({.kp = S(0.45), .kd = S(1e-5), .sample_time = T, .limits = mou::command_limits<S>()}).value();
   run("Pid (thesis gains, clamping)", pid);
-  auto pid_bc = Pid<S>::make({.kp = S(0.2),
-                              .ki = S(300),
-                              .kd = S(1e-5),
-                              .sample_time = T,
-                              .filter_tf = S(5e-4),
-                              .b = S(0.7),
-                              .c = S(0),
-                              .anti_windup = AntiWindup::back_calculation,
-                              .kt = S(1000),
-                              .limits = mou::command_limits<S>(),
-                              .max_rate = S(0.05)})
+  auto pid_bc = Pid<S, AntiWindup::back_calculation>::make({.kp = S(0.2),
+                                                           .ki = S(300),
+                                                           .kd = S(1e-5),
+                                                           .sample_time = T,
+                                                           .filter_tf = S(5e-4),
+                                                           .b = S(0.7),
+                                                           .c = S(0),
+                                                           .kt = S(1000),
+                                                           .limits = mou::command_limits<S>(),
+                                                           .max_rate = S(0.05)})
                     .value();
   run("Pid (filtered derivative on measurement, back-calculation, rate limit)", pid_bc);
   require_heap_free("Pid with feed-forward, manual mode, set_params", heap_calls_in([&] {
@@ -555,7 +572,7 @@ TEMPLATE_TEST_CASE("control/: Pid, IncrementalPid, OutputLimiter and ErrorFeedba
                         if (k == 300) (void)pid_bc.set_manual(S(1));
                         if (k == 400) pid_bc.set_auto();
                         if (k == 500)
-                          (void)pid_bc.set_params({.kp = S(0.3), .ki = S(100), .sample_time = T,
+                          (void)pid_bc.set_params({.kp = S(0.3), .ki = S(100), .sample_time = T, .kt = S(500),
                                                    .limits = mou::command_limits<S>()});
                         sink += pid_bc.step(sig.r_faulty[i], sig.y_faulty[i], sig.u[i]);
                       }
@@ -569,6 +586,15 @@ TEMPLATE_TEST_CASE("control/: Pid, IncrementalPid, OutputLimiter and ErrorFeedba
   require_heap_free("OutputLimiter::apply", heap_calls_in([&] {
                       for (int k = 0; k < steps; ++k)
                         sink += lim.apply(S(0.3) * sig.y_faulty[static_cast<std::size_t>(k) % table]);
+                    }));
+  auto amp = AmplitudeLimiter<S>::make(mou::command_limits<S>()).value();
+  require_heap_free("AmplitudeLimiter::apply and OutputLimiter::limit", heap_calls_in([&] {
+                      Fault flags = Fault::none;
+                      for (int k = 0; k < steps; ++k) {
+                        const S v = S(0.3) * sig.y_faulty[static_cast<std::size_t>(k) % table];
+                        sink += amp.apply(v) + lim.limit(v, flags) + amp.limit(v, flags);
+                      }
+                      escape(flags);
                     }));
 
   auto thesis_pid =
@@ -594,14 +620,14 @@ TEMPLATE_TEST_CASE("control/: sliding surfaces, switching terms and every slidin
   S sink = 0;
   const auto model = mou::delay_free_state_space<S>();
 
-  for (int order = 1; order <= 3; ++order) {
+  for_each_constant<1, 2, 3>([&](auto n) {
+    constexpr int order = decltype(n)::value;
     for (bool integral : {true, false}) {
       SlidingSurfaceParams<S> p;
-      p.order = order;
       p.integral = integral;
       p.derivative_time_constant = order == 3 ? S(1e-3) : S(0);
       p.integration = order == 2 ? Integration::trapezoid : Integration::rectangle;
-      auto surface = SlidingSurface<S>::make(p).value();
+      auto surface = SlidingSurface<S, order>::make(p).value();
       require_heap_free("SlidingSurface::update", heap_calls_in([&] {
                           for (int k = 0; k < steps; ++k) {
                             const std::size_t i = static_cast<std::size_t>(k) % table;
@@ -609,21 +635,27 @@ TEMPLATE_TEST_CASE("control/: sliding surfaces, switching terms and every slidin
                           }
                           surface.reset();
                         }));
+      require_heap_free("SlidingSurface::update_finite", heap_calls_in([&] {
+                          for (int k = 0; k < steps; ++k) {
+                            const std::size_t i = static_cast<std::size_t>(k) % table;
+                            sink += surface.update_finite(sig.r[i] - sig.y[i], k % 50 != 0);
+                          }
+                          surface.reset();
+                        }));
     }
-  }
+  });
 
-  for (auto f : {Switching::sign, Switching::saturation, Switching::tanh}) {
-    auto sw = FixedGainSwitching<S>::make({S(2), f, S(0.5)}).value();
+  for_each_type<Sign, Saturation, Tanh>([&](auto f) {
+    auto sw = FixedGainSwitching<S, typename decltype(f)::type>::make({S(2), S(0.5)}).value();
     require_heap_free("FixedGainSwitching::term", heap_calls_in([&] {
                         for (int k = 0; k < steps; ++k) sink += sw.term(sig.y[static_cast<std::size_t>(k) % table]);
                       }));
-  }
-  for (auto layer : {BoundaryLayer::none, BoundaryLayer::fixed, BoundaryLayer::time_varying}) {
+  });
+  for_each_type<Sign, Saturation, Tanh, TimeVaryingLayer>([&](auto layer) {
     VariableGainParams<S> p;
     p.a = S(1.2);
     p.gain_max = S(4);
-    p.layer = layer;
-    auto sw = VariableGainSwitching<S>::make(p).value();
+    auto sw = VariableGainSwitching<S, typename decltype(layer)::type>::make(p).value();
     require_heap_free("VariableGainSwitching::step", heap_calls_in([&] {
                         for (int k = 0; k < steps; ++k) {
                           const std::size_t i = static_cast<std::size_t>(k) % table;
@@ -631,7 +663,7 @@ TEMPLATE_TEST_CASE("control/: sliding surfaces, switching terms and every slidin
                         }
                         sw.reset();
                       }));
-  }
+  });
   auto sta = SuperTwisting<S>::make({S(1), S(50), S(2), S(0), S(0.00025)}).value();
   require_heap_free("SuperTwisting::step", heap_calls_in([&] {
                       for (int k = 0; k < steps; ++k) sink += sta.step(sig.y[static_cast<std::size_t>(k) % table], k % 7 != 0);
@@ -665,23 +697,22 @@ TEMPLATE_TEST_CASE("control/: sliding surfaces, switching terms and every slidin
                       }));
   };
   SlidingModeParams<S> smc;
-  smc.switching = {S(9.5), Switching::sign, S(1)};
+  smc.switching = {S(9.5), S(1)};
   run_law("SlidingModeLaw (sign)", SlidingModeLaw<S, 2>::make(model, smc).value());
-  smc.switching = {S(2), Switching::saturation, S(50)};
-  run_law("SlidingModeLaw (boundary layer)", SlidingModeLaw<S, 2>::make(model, smc).value());
-  smc.switching = {S(2), Switching::tanh, S(50)};
-  run_law("SlidingModeLaw (tanh)", SlidingModeLaw<S, 2>::make(model, smc).value());
+  smc.switching = {S(2), S(50)};
+  run_law("SlidingModeLaw (boundary layer)", SlidingModeLaw<S, 2, Saturation>::make(model, smc).value());
+  run_law("SlidingModeLaw (tanh)", SlidingModeLaw<S, 2, Tanh>::make(model, smc).value());
+  run_law("SlidingModeLaw (boundary layer, third-order surface)",
+          SlidingModeLaw<S, 2, Saturation, 3>::make(model, smc).value());
   VariableGainSmcParams<S> vg;
   vg.switching.gain_max = S(4);
   run_law("VariableGainSlidingModeLaw (nominal model)", VariableGainSlidingModeLaw<S, 2>::make(model, vg).value());
-  vg.nominal = NominalControl::observer;
-  vg.switching.layer = BoundaryLayer::time_varying;
   run_law("VariableGainSlidingModeLaw (observer, time-varying layer)",
-          VariableGainSlidingModeLaw<S, 2>::make(model, vg).value());
+          VariableGainSlidingModeLaw<S, 2, TimeVaryingLayer, NominalObserver>::make(model, vg).value());
   SuperTwistingLawParams<S> st;
-  st.k1 = S(1e-3);
-  st.k2 = S(100);
-  st.integrator_limit = S(1);
+  st.switching.k1 = S(1e-3);
+  st.switching.k2 = S(100);
+  st.switching.integrator_limit = S(1);
   run_law("SuperTwistingLaw", SuperTwistingLaw<S, 2>::make(model, st).value());
   CHECK(std::isfinite(sink));
 }
@@ -714,14 +745,15 @@ TEMPLATE_TEST_CASE("control/: ObserverController compositions (the thesis's cont
   run("thesis controller: observer + SMC (sgn, K = 9.5) + limits",
       make_observer_controller(obs, SlidingModeLaw<S, 2>::make(model, p).value(), mou::command_limits<S>()).value(),
       plant);
-  p.switching = {S(2), Switching::saturation, S(50)};
+  p.switching = {S(2), S(50)};
   run("observer + boundary-layer SMC + limits + rate limit",
-      make_observer_controller(obs, SlidingModeLaw<S, 2>::make(model, p).value(), mou::command_limits<S>(), S(0.5))
+      make_observer_controller(obs, SlidingModeLaw<S, 2, Saturation>::make(model, p).value(), mou::command_limits<S>(),
+                               S(0.5))
           .value(),
       plant);
-  p.switching = {S(2), Switching::tanh, S(50)};
   run("observer + tanh SMC + limits",
-      make_observer_controller(obs, SlidingModeLaw<S, 2>::make(model, p).value(), mou::command_limits<S>()).value(),
+      make_observer_controller(obs, SlidingModeLaw<S, 2, Tanh>::make(model, p).value(), mou::command_limits<S>())
+          .value(),
       plant);
 
   VariableGainSmcParams<S> vg;
@@ -732,17 +764,17 @@ TEMPLATE_TEST_CASE("control/: ObserverController compositions (the thesis's cont
       make_observer_controller(obs, VariableGainSlidingModeLaw<S, 2>::make(model, vg).value(), mou::command_limits<S>())
           .value(),
       plant);
-  vg.nominal = NominalControl::observer;
-  vg.switching.layer = BoundaryLayer::time_varying;
   run("observer + variable-gain SMC (observer nominal, time-varying layer) + limits",
-      make_observer_controller(obs, VariableGainSlidingModeLaw<S, 2>::make(model, vg).value(), mou::command_limits<S>())
+      make_observer_controller(
+          obs, VariableGainSlidingModeLaw<S, 2, TimeVaryingLayer, NominalObserver>::make(model, vg).value(),
+          mou::command_limits<S>())
           .value(),
       plant);
 
   SuperTwistingLawParams<S> st;
-  st.k1 = S(1e-3);
-  st.k2 = S(100);
-  st.integrator_limit = S(1);
+  st.switching.k1 = S(1e-3);
+  st.switching.k2 = S(100);
+  st.switching.integrator_limit = S(1);
   run("observer + super-twisting + limits",
       make_observer_controller(obs, SuperTwistingLaw<S, 2>::make(model, st).value(), mou::command_limits<S>()).value(),
       plant);
@@ -751,10 +783,11 @@ TEMPLATE_TEST_CASE("control/: ObserverController compositions (the thesis's cont
   const auto model5 = mou::faithful_state_space<S>();
   auto plant5 = DiscretePlant<S, 5>::make(model5).value();
   SlidingModeParams<S> p5;
-  p5.switching = {S(0.5), Switching::saturation, S(50)};
+  p5.switching = {S(0.5), S(50)};
   run("observer<5> + SMC + limits (dead time, horizon 3)",
-      make_observer_controller(LuenbergerObserver<S, 5>::make(model5, fast_gain(model5)).value(),
-                               SlidingModeLaw<S, 5>::make(model5, p5).value(), mou::command_limits<S>())
+      make_observer_controller<Sampling::command_first, 8>(
+          LuenbergerObserver<S, 5>::make(model5, fast_gain(model5)).value(),
+          SlidingModeLaw<S, 5, Saturation>::make(model5, p5).value(), mou::command_limits<S>())
           .value(),
       plant5);
 
@@ -762,12 +795,12 @@ TEMPLATE_TEST_CASE("control/: ObserverController compositions (the thesis's cont
   const auto model0 = model_without_feedthrough<S>();
   auto plant0 = DiscretePlant<S, 2>::make(model0).value();
   SlidingModeParams<S> p0;
-  p0.switching = {S(0.5), Switching::saturation, S(50)};
+  p0.switching = {S(0.5), S(50)};
   run("measure_first: current observer + SMC + limits",
-      make_observer_controller<Sampling::measure_first>(
-          LuenbergerObserver<S, 2>::make(model0, fast_gain(model0, ObserverForm::current), ObserverForm::current)
+      make_observer_controller<Sampling::measure_first, 8>(
+          LuenbergerObserver<S, 2, ObserverForm::current>::make(model0, fast_gain(model0, ObserverForm::current))
               .value(),
-          SlidingModeLaw<S, 2>::make(model0, p0).value(), mou::command_limits<S>())
+          SlidingModeLaw<S, 2, Saturation>::make(model0, p0).value(), mou::command_limits<S>())
           .value(),
       plant0);
   CHECK(std::isfinite(sink));
