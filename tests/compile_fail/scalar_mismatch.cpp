@@ -21,6 +21,6 @@ using LawScalar = float;
   auto law = SlidingModeLaw<LawScalar, 2>::make(mou::delay_free_state_space<LawScalar>(), {});
   if (!obs || !law) return false;
   using C = ObserverController<LuenbergerObserver<float, 2>, SlidingModeLaw<LawScalar, 2>>;
-  return C::make(*obs, *law, OutputLimiter<float>{}).ok();
+  return C::make(*obs, *law, AmplitudeLimiter<float>{}).ok();
 }
 }  // namespace
