@@ -19,6 +19,7 @@
 #include "magctl/control/sliding_mode.hpp"
 #include "magctl/control/sliding_surface.hpp"
 #include "magctl/control/super_twisting.hpp"
+#include "magctl/control/switching.hpp"
 #include "magctl/control/variable_gain_smc.hpp"
 #include "magctl/core/concepts.hpp"
 #include "magctl/ident/rls.hpp"
@@ -31,6 +32,29 @@
 using namespace magctl;
 
 namespace {
+
+/// Every expression of `Observer` but `advance`: the concept must refuse it.
+template <Scalar S>
+struct ObserverWithoutAdvance {
+  using scalar_type = S;
+  using Vector = Vec<S, 2>;
+  static constexpr int state_dim = 2;
+  void step(S, S) noexcept;
+  void correct(S) noexcept;
+  void predict(S) noexcept;
+  const Vector& estimate() const noexcept;
+  const Vector& prediction() const noexcept;
+  Fault faults() const noexcept;
+  bool estimate_uses_current_measurement() const noexcept;
+  const DiscreteStateSpace<S, 2, 1, 1>& model() const noexcept;
+  void reset(const Vector&) noexcept;
+};
+
+/// The same with `advance`: it models the concept (so the refusal above is advance's doing).
+template <Scalar S>
+struct ObserverWithAdvance : ObserverWithoutAdvance<S> {
+  void advance(S, S, bool) noexcept;
+};
 
 /// Every role check for one scalar type; instantiated below for float and double.
 template <Scalar S>
@@ -49,6 +73,9 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Observer<LuenbergerObserver<S, 2>>);
   static_assert(Observer<LuenbergerObserver<S, 5>>);
   static_assert(LuenbergerObserver<S, 5>::state_dim == 5);
+  static_assert(Observer<LuenbergerObserver<S, 2, ObserverForm::current>>);
+  static_assert(Observer<ObserverWithAdvance<S>>);
+  static_assert(!Observer<ObserverWithoutAdvance<S>>);
 
   // ---- Controller: u = c.step(r, y) noexcept, c.faults() noexcept, c.reset()
   static_assert(Controller<Pid<S>>);
@@ -56,6 +83,9 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Controller<ErrorFeedbackController<Pid<S>>>);
   static_assert(Controller<ErrorFeedbackController<IncrementalPid<S>>>);
   static_assert(Controller<PidController<S>>);
+  static_assert(Controller<PidController<S, AntiWindup::none>>);
+  static_assert(Controller<PidController<S, AntiWindup::back_calculation>>);
+  static_assert(Controller<Pid<S, AntiWindup::back_calculation>>);
   static_assert(Controller<IncrementalPidController<S>>);
   using Obs2 = LuenbergerObserver<S, 2>;
   using Obs5 = LuenbergerObserver<S, 5>;
@@ -65,6 +95,12 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Controller<ObserverController<Obs5, SlidingModeLaw<S, 5>>>);
   static_assert(Controller<ObserverController<Obs2, SlidingModeLaw<S, 2>, Sampling::measure_first>>);
   static_assert(Controller<ObserverController<Obs5, SuperTwistingLaw<S, 5>, Sampling::measure_first, 4>>);
+  using Cur2 = LuenbergerObserver<S, 2, ObserverForm::current>;
+  static_assert(Controller<ObserverController<Cur2, SlidingModeLaw<S, 2, Saturation>, Sampling::measure_first, 1>>);
+  static_assert(Controller<ObserverController<Obs2, SlidingModeLaw<S, 2, Tanh, 3>, Sampling::command_first, 0,
+                                              OutputLimiter<S>>>);
+  static_assert(Controller<ObserverController<Obs2, VariableGainSlidingModeLaw<S, 2, TimeVaryingLayer, NominalObserver>>>);
+  static_assert(Controller<ObserverController<ObserverWithAdvance<S>, SlidingModeLaw<S, 2>>>);
 
   // ---- The composition concepts the controllers are built from
   static_assert(ErrorFeedbackLaw<Pid<S>>);
@@ -73,6 +109,12 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(ControlLaw<VariableGainSlidingModeLaw<S, 2>>);
   static_assert(ControlLaw<SuperTwistingLaw<S, 2>>);
   static_assert(ControlLaw<SlidingModeLaw<S, 5>>);
+  static_assert(ControlLaw<SlidingModeLaw<S, 2, Saturation, 1>>);
+  static_assert(ControlLaw<SlidingModeLaw<S, 2, Tanh, 3>>);
+  static_assert(ControlLaw<VariableGainSlidingModeLaw<S, 2, Saturation, NominalObserver>>);
+  static_assert(ControlLaw<VariableGainSlidingModeLaw<S, 2, Tanh, NominalModel, 1>>);
+  static_assert(ControlLaw<SuperTwistingLaw<S, 2, 3>>);
+  static_assert(SlidingModeLaw<S, 2, Sign, 3>::Surface::order == 3);
   static_assert(!SlidingModeLaw<S, 2>::needs_current_estimate);
   static_assert(!VariableGainSlidingModeLaw<S, 2>::needs_current_estimate);
   static_assert(!SuperTwistingLaw<S, 2>::needs_current_estimate);
@@ -101,6 +143,20 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(!Estimator<DiscretePlant<S, 2>>);
   static_assert(!ControlLaw<Pid<S>>);
   static_assert(!ErrorFeedbackLaw<SlidingModeLaw<S, 2>>);
+
+  // ---- Policies: switching functions and reaching terms
+  static_assert(SwitchingFunction<Sign> && SwitchingFunction<Saturation> && SwitchingFunction<Tanh>);
+  static_assert(!SwitchingFunction<TimeVaryingLayer>);  // a variable-gain layer, not a function of S alone
+  static_assert(!SwitchingFunction<S>);
+  static_assert(ReachingTerm<FixedGainReaching<Tanh>, S, 2>);
+  static_assert(ReachingTerm<VariableGainReaching<TimeVaryingLayer, NominalObserver>, S, 2>);
+  static_assert(ReachingTerm<SuperTwistingReaching, S, 5>);
+  static_assert(!ReachingTerm<Sign, S, 2>);
+
+  // ---- Limiters: whether there is a rate clamp is the type's
+  static_assert(OutputLimiter<S>::rate_limited && !AmplitudeLimiter<S>::rate_limited);
+  static_assert(std::is_same_v<typename ObserverController<Obs2, SlidingModeLaw<S, 2>>::limiter_type, AmplitudeLimiter<S>>);
+  static_assert(!Controller<AmplitudeLimiter<S>>);
   return true;
 }
 
