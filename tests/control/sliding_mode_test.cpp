@@ -12,13 +12,15 @@
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/sliding_mode.hpp"
 #include "magctl/model/polynomial.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::for_each_type;
+using magctl::test::mentions;
+using magctl::test::tol;
 using smc_test::reference;
 
 namespace {
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
 
 template <class S>
 DiscreteStateSpace<S, 2> model_with(S a11, S a12, S c1, S c2, S d) {
@@ -29,23 +31,21 @@ DiscreteStateSpace<S, 2> model_with(S a11, S a12, S c1, S c2, S d) {
   return DiscreteStateSpace<S, 2>::make(A, Vec<S, 2>(S(1), S(0)), RowVec<S, 2>(c1, c2), D, S(0.00025)).value();
 }
 
-template <class S>
-S tol(double dbl, double flt) {
-  return S(std::is_same_v<S, float> ? flt : dbl);
-}
-
 }  // namespace
 
 TEMPLATE_TEST_CASE("switching functions follow their definitions", "[control][sliding_mode]", float, double) {
   using S = TestType;
   const S inv_phi = S(0.5);  // φ = 2
   for (S s : {S(-7), S(-2), S(-0.3), S(0), S(0.3), S(2), S(7)}) {
-    CHECK(switching_function(Switching::sign, s, inv_phi) == (s > 0 ? S(1) : (s < 0 ? S(-1) : S(0))));
+    CHECK(Sign::apply(s, inv_phi) == (s > 0 ? S(1) : (s < 0 ? S(-1) : S(0))));
     const S sat_expect = s / 2 > 1 ? S(1) : (s / 2 < -1 ? S(-1) : s / 2);
-    CHECK(switching_function(Switching::saturation, s, inv_phi) == Approx(sat_expect));
-    CHECK(switching_function(Switching::tanh, s, inv_phi) == Approx(std::tanh(double(s) / 2)));
+    CHECK(Saturation::apply(s, inv_phi) == Approx(sat_expect));
+    CHECK(Tanh::apply(s, inv_phi) == Approx(std::tanh(double(s) / 2)));
   }
-  auto sw = FixedGainSwitching<S>::make({S(9.5), Switching::saturation, S(4)}).value();
+  STATIC_REQUIRE(SwitchingFunction<Sign> && SwitchingFunction<Saturation> && SwitchingFunction<Tanh>);
+  STATIC_REQUIRE(!Sign::uses_boundary_layer && Saturation::uses_boundary_layer && Tanh::uses_boundary_layer);
+  STATIC_REQUIRE(std::is_same_v<typename FixedGainSwitching<S>::function_type, Sign>);  // the thesis's relay by default
+  auto sw = FixedGainSwitching<S, Saturation>::make({S(9.5), S(4)}).value();
   CHECK(sw.term(S(1)) == Approx(9.5 / 4));
   CHECK(sw.term(S(-100)) == Approx(-9.5));
 }
@@ -56,17 +56,17 @@ TEMPLATE_TEST_CASE("FixedGainSwitching and SlidingModeLaw refuse invalid paramet
   const S nan = std::numeric_limits<S>::quiet_NaN();
   const S inf = std::numeric_limits<S>::infinity();
   for (S k : {S(-1), S(-1e-6), nan, inf}) {
-    auto r = FixedGainSwitching<S>::make({k, Switching::sign, S(1)});
+    auto r = FixedGainSwitching<S>::make({k, S(1)});
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::invalid_argument);
     CHECK(mentions(r.error(), "gain K"));
   }
   for (S phi : {S(0), S(-1), nan, inf, std::numeric_limits<S>::denorm_min()}) {
-    auto r = FixedGainSwitching<S>::make({S(1), Switching::saturation, phi});
+    auto r = FixedGainSwitching<S, Saturation>::make({S(1), phi});
     REQUIRE_FALSE(r.ok());
     CHECK(mentions(r.error(), "boundary_layer phi"));
   }
-  CHECK(FixedGainSwitching<S>::make({S(0), Switching::tanh, S(1e-3)}).ok());  // K = 0 is pure Ueq
+  CHECK(FixedGainSwitching<S, Tanh>::make({S(0), S(1e-3)}).ok());  // K = 0 is pure Ueq
 
   const auto model = smc_test::thesis_model<S>();
   SlidingModeParams<S> p;
@@ -144,10 +144,11 @@ TEMPLATE_TEST_CASE("EquivalentControl refuses models it cannot invert", "[contro
 TEMPLATE_TEST_CASE("SlidingModeLaw::step is Ueq + K psi(S) of its context", "[control][sliding_mode]", float, double) {
   using S = TestType;
   const auto model = smc_test::thesis_model<S>();
-  for (auto fn : {Switching::sign, Switching::saturation, Switching::tanh}) {
+  for_each_type<Sign, Saturation, Tanh>([&](auto fn) {
+    using Psi = typename decltype(fn)::type;
     SlidingModeParams<S> p;
-    p.switching = {S(2), fn, S(50)};
-    auto law = SlidingModeLaw<S, 2>::make(model, p).value();
+    p.switching = {S(2), S(50)};
+    auto law = SlidingModeLaw<S, 2, Psi>::make(model, p).value();
     auto surface = SlidingSurface<S>::make(p.surface).value();  // an independent copy as oracle
     const auto eq = EquivalentControl<S, 2>::make(model).value();
     for (int k = 0; k < 100; ++k) {
@@ -157,23 +158,65 @@ TEMPLATE_TEST_CASE("SlidingModeLaw::step is Ueq + K psi(S) of its context", "[co
       const LawContext<S, 2> ctx{r, e, r - e, x, S(0), true, true};
       const S u = law.step(ctx);
       const S s = surface.update(e);
-      const double psi = fn == Switching::sign ? (s > 0) - (s < 0)
-                         : fn == Switching::saturation ? std::clamp(double(s) / 50, -1.0, 1.0)
-                                                       : std::tanh(double(s) / 50);
+      const double psi = std::is_same_v<Psi, Sign>         ? (s > 0) - (s < 0)
+                         : std::is_same_v<Psi, Saturation> ? std::clamp(double(s) / 50, -1.0, 1.0)
+                                                           : std::tanh(double(s) / 50);
+      INFO(Psi::name << " k = " << k);
       CHECK(double(u) == Approx(double(eq.compute(r, x)) + 2 * psi).epsilon(tol<S>(1e-12, 1e-5)).margin(1e-5));
       CHECK(law.last_equivalent_control() == eq.compute(r, x));
     }
+  });
+}
+
+TEMPLATE_TEST_CASE("SlidingModeLaw<S, 2, Tanh>::step is Ueq + K tanh(S/phi), both written out here",
+                   "[control][sliding_mode]", float, double) {
+  using S = TestType;
+  // Oracle in double, independent of EquivalentControl and SlidingSurface: the thesis's surface
+  // with the plain difference and the trapezoid, S = ė + 2λe + λ²∫e (eq. 4.9, τ = 0), and the
+  // D ≠ 0 inverse Ueq = (r − C x̂)/D (eq. 4.11, corrected).
+  const auto model = smc_test::thesis_model<S>();
+  const double K = 3, phi = 40, lambda = 10, T = 1.0 / 4000;
+  SlidingModeParams<S> p;
+  p.surface.lambda = S(lambda);
+  p.switching = {S(K), S(phi)};
+  auto law = SlidingModeLaw<S, 2, Tanh>::make(model, p).value();
+  const double c1 = model.C()(0, 0), c2 = model.C()(0, 1), d = model.D()(0, 0);
+  double e_prev = 0, integral = 0, s_min = 0, s_max = 0;
+  for (int k = 0; k < 200; ++k) {
+    const Vec<S, 2> x(S(0.5 * std::sin(0.1 * k)), S(0.4 * std::cos(0.07 * k)));
+    const double e = 0.2 * std::sin(0.15 * k) + 0.05 * ((k % 5) - 2);  // S/φ spans about ±3
+    const double r = reference(k);
+    const double de = k == 0 ? 0 : (e - e_prev) / T;
+    integral += k == 0 ? 0 : T * (e + e_prev) / 2;
+    e_prev = e;
+    const double surface = de + 2 * lambda * e + lambda * lambda * integral;
+    s_min = std::min(s_min, surface / phi);
+    s_max = std::max(s_max, surface / phi);
+    const double ueq = (r - c1 * double(x(0)) - c2 * double(x(1))) / d;
+    const S u = law.step(LawContext<S, 2>{S(r), S(e), S(r - e), x, S(0), true, true});
+    INFO("k = " << k << " S/phi = " << surface / phi);
+    CHECK(double(law.surface().value()) == Approx(surface).epsilon(tol<S>(1e-10, 2e-4)).margin(tol<S>(1e-9, 1e-3)));
+    CHECK(double(u) == Approx(ueq + K * std::tanh(surface / phi)).epsilon(tol<S>(1e-10, 1e-4)).margin(tol<S>(1e-9, 1e-4)));
+    CHECK(double(law.last_equivalent_control()) == Approx(ueq).epsilon(tol<S>(1e-12, 1e-5)).margin(1e-6));
   }
+  // The run reached both the tanh's linear middle and its saturated tails.
+  CHECK(s_min < -2);
+  CHECK(s_max > 2);
 }
 
 TEMPLATE_TEST_CASE("SlidingModeLaw::set_switching is all or nothing", "[control][sliding_mode]", float, double) {
   using S = TestType;
-  auto law = SlidingModeLaw<S, 2>::make(smc_test::thesis_model<S>(), {}).value();
-  CHECK_FALSE(law.set_switching({S(-1), Switching::sign, S(1)}).ok());
+  auto law = SlidingModeLaw<S, 2, Tanh>::make(smc_test::thesis_model<S>(), {}).value();
+  CHECK_FALSE(law.set_switching({S(-1), S(1)}).ok());
   CHECK(law.params().switching.gain == S(2));
-  REQUIRE(law.set_switching({S(9.5), Switching::tanh, S(3)}).ok());
+  CHECK(law.switching().switching().params().gain == S(2));
+  REQUIRE(law.set_switching({S(9.5), S(3)}).ok());
   CHECK(law.params().switching.gain == S(9.5));
-  CHECK(law.params().switching.function == Switching::tanh);
+  CHECK(law.params().switching.boundary_layer == S(3));
+  // The term in use has the new gain and layer: K tanh(S/φ) at S = 3 is 9.5 tanh(1).
+  CHECK(double(law.switching().switching().term(S(3))) == Approx(9.5 * std::tanh(1.0)).epsilon(tol<S>(1e-12, 1e-6)));
+  // The switching function itself is the law's type, not a parameter that can change.
+  STATIC_REQUIRE(std::is_same_v<typename std::remove_cvref_t<decltype(law.switching().switching())>::function_type, Tanh>);
 }
 
 // ---- Behaviour on the thesis's model ------------------------------------------------------
@@ -236,15 +279,15 @@ struct LoopResult {
   int saturated = 0;
 };
 
-template <class S>
-LoopResult<S> run_smc(Switching fn, S K, S phi, S tau, long settle, long measure) {
+template <class S, class Psi>
+LoopResult<S> run_smc(S K, S phi, S tau, long settle, long measure) {
   const auto model = smc_test::thesis_model<S>();
   auto obs = LuenbergerObserver<S, 2>::make(model, smc_test::thesis_observer_gain(model)).value();
   SlidingModeParams<S> p;
   p.surface.lambda = S(10);
   p.surface.derivative_time_constant = tau;
-  p.switching = {K, fn, phi};
-  auto law = SlidingModeLaw<S, 2>::make(model, p).value();
+  p.switching = {K, phi};
+  auto law = SlidingModeLaw<S, 2, Psi>::make(model, p).value();
   auto c = make_observer_controller(obs, law, smc_test::mou::command_limits<S>()).value();
   auto plant = DiscretePlant<S, 2>::make(model).value();  // at rest, like the observer: converged
   const double D = model.D()(0, 0);
@@ -255,7 +298,7 @@ LoopResult<S> run_smc(Switching fn, S K, S phi, S tau, long settle, long measure
     const S s_used = c.law().surface().value();
     if (sm.k >= settle) {
       const double e = double(sm.r) - double(sm.y);
-      const double psi = switching_function(fn, s_used, S(1) / phi);
+      const double psi = Psi::apply(s_used, S(1) / phi);
       if (!has(c.faults(), Fault::saturated)) res.relation = std::max(res.relation, std::abs(e + D * double(K) * psi));
       else ++res.saturated;
       res.e_max = std::max(res.e_max, std::abs(e));
@@ -283,7 +326,7 @@ TEMPLATE_TEST_CASE("Relay SMC on the thesis model: e = -D K sgn S(k-1) and |S| s
   // K = 1 keeps Ueq ± K inside ±4 V on the 30 µm sine (|Ueq| ≤ 2.7 V); τ = 0 is the thesis's
   // plain difference, τ = 1 ms a filtered one.
   for (Case cs : {Case{1.0, 0.0}, Case{0.5, 0.0}, Case{1.0, 0.001}}) {
-    const auto res = run_smc<S>(Switching::sign, S(cs.K), S(1), S(cs.tau), 2000, 4000);
+    const auto res = run_smc<S, Sign>(S(cs.K), S(1), S(cs.tau), 2000, 4000);
     const double E = D * cs.K;
     const double phi_star = E * (2 / (2 * cs.tau + T) + 2 * lambda);
     const double slack = lambda * lambda * res.i_max;
@@ -302,7 +345,7 @@ TEMPLATE_TEST_CASE("The thesis's K = 2 under the 4 V limit: |e| <= D K, clipped 
                    float, double) {
   using S = TestType;
   const double D = smc_test::thesis_model<S>().D()(0, 0);
-  const auto res = run_smc<S>(Switching::sign, S(2), S(1), S(0), 2000, 4000);
+  const auto res = run_smc<S, Sign>(S(2), S(1), S(0), 2000, 4000);
   // u = clamp(Ueq ± K) lies between Ueq and Ueq ± K while |Ueq| < 4 V, so |e| = D |u − Ueq| ≤ D K.
   CHECK(res.saturated > 0);  // Ueq + 2 exceeds 4 V near the peaks of the 30 µm sine
   CHECK(res.e_max <= D * 2 * (1 + tol<S>(1e-9, 2e-3)));
@@ -321,10 +364,10 @@ TEMPLATE_TEST_CASE("A boundary layer wider than the relay band removes the chatt
   CHECK(in_layer_radius(D, K, 1.001 * phi_star, lambda, 0, T) < 1);
 
   const long settle = 2000, measure = 4000;  // 1 s: fifty periods of the 50 Hz sine
-  const auto relay = run_smc<S>(Switching::sign, S(K), S(1), S(0), settle, measure);
-  const auto wide = run_smc<S>(Switching::saturation, S(K), S(2 * phi_star), S(0), settle, measure);
-  const auto smooth = run_smc<S>(Switching::tanh, S(K), S(2 * phi_star), S(0), settle, measure);
-  const auto narrow = run_smc<S>(Switching::saturation, S(K), S(0.5 * phi_star), S(0), settle, measure);
+  const auto relay = run_smc<S, Sign>(S(K), S(1), S(0), settle, measure);
+  const auto wide = run_smc<S, Saturation>(S(K), S(2 * phi_star), S(0), settle, measure);
+  const auto smooth = run_smc<S, Tanh>(S(K), S(2 * phi_star), S(0), settle, measure);
+  const auto narrow = run_smc<S, Saturation>(S(K), S(0.5 * phi_star), S(0), settle, measure);
 
   // Predicted ratio: the relay moves u by ≈ 2K every sample, the layer leaves u ≈ Ueq, a sine of
   // amplitude U = 30 µm / |G(50 Hz)| ≈ 2.7 V whose variation over one second is 4 U f.
