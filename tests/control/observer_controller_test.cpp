@@ -7,7 +7,9 @@
 #include <cstdio>
 #include <limits>
 #include <numbers>
+#include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "control/smc_fixture.hpp"
@@ -16,13 +18,14 @@
 #include "magctl/control/super_twisting.hpp"
 #include "magctl/control/variable_gain_smc.hpp"
 #include "magctl/core/concepts.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
+using magctl::test::for_each_constant;
+using magctl::test::mentions;
 using smc_test::reference;
 
 namespace {
-
-bool mentions(const Error& e, std::string_view what) { return e.what().find(what) != std::string_view::npos; }
 
 /// A law that wants x̂(k|k): u = (r − C x̂(k|k) ...) — used to exercise the construction checks.
 template <class S, int N>
@@ -46,6 +49,10 @@ static_assert(Controller<ObserverController<Obs2<float>, SlidingModeLaw<float, 2
 static_assert(Controller<ObserverController<Obs2<float>, VariableGainSlidingModeLaw<float, 2>>>);
 static_assert(Controller<ObserverController<Obs2<double>, SuperTwistingLaw<double, 2>>>);
 static_assert(Controller<ObserverController<Obs2<double>, CurrentEstimateLaw<double, 2>, Sampling::measure_first>>);
+// The limiter is part of the type: amplitude only unless a rate is given.
+static_assert(std::is_same_v<ObserverController<Obs2<float>, SlidingModeLaw<float, 2>>::limiter_type,
+                             AmplitudeLimiter<float>>);
+static_assert(ObserverController<Obs2<float>, SlidingModeLaw<float, 2>>::max_horizon == 0);
 
 template <class S>
 S eps() {
@@ -131,7 +138,8 @@ TEMPLATE_TEST_CASE("D = 0 with dead time: the rho-step-ahead inverse tracks with
   const Vec<S, 5> gain =
       place_observer_poles<double, 5>(smc_test::mou::faithful_state_space<double>(), z).value().template cast<S>();
   auto obs = LuenbergerObserver<S, 5>::make(model, gain).value();
-  auto c = make_observer_controller(obs, pure_ueq(model), smc_test::mou::command_limits<S>()).value();
+  auto c = make_observer_controller<Sampling::command_first, 8>(obs, pure_ueq(model), smc_test::mou::command_limits<S>())
+               .value();
   REQUIRE(c.horizon() == 3);
   Vec<S, 5> x0;
   x0 << S(1), S(-1), S(0.2), S(0.1), S(-0.1);
@@ -146,6 +154,50 @@ TEMPLATE_TEST_CASE("D = 0 with dead time: the rho-step-ahead inverse tracks with
   auto small = make_observer_controller<Sampling::command_first, 2>(obs, pure_ueq(model));
   REQUIRE_FALSE(small.ok());
   CHECK(mentions(small.error(), "horizon h = 3"));
+  // H = h is enough (the ring holds h + 2 references).
+  CHECK(make_observer_controller<Sampling::command_first, 3>(obs, pure_ueq(model)).ok());
+}
+
+TEMPLATE_TEST_CASE("A D = 0 model with the default MaxHorizon = 0 is refused, and the message says how to raise it",
+                   "[control][observer_controller]", float, double) {
+  using S = TestType;
+  // D = 0 makes the equivalent control a ρ-step-ahead inverse: h = ρ ≥ 1 samples of preview,
+  // which the default controller (MaxHorizon = 0: no reference ring) cannot hold.
+  const auto full = smc_test::thesis_model<S>();
+  const auto model = DiscreteStateSpace<S, 2>::make(full.A(), full.B(), full.C(), Mat<S, 1, 1>::Zero(),
+                                                    full.sample_time())
+                         .value();  // relative degree 1
+  const auto faithful = smc_test::mou::faithful_state_space<S>();  // relative degree 3
+  auto obs = Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value();
+  std::array<std::complex<double>, 5> z{};
+  for (int i = 0; i < 5; ++i) z[static_cast<std::size_t>(i)] = std::complex<double>(0.4 + 0.05 * i, 0);
+  auto obs5 = LuenbergerObserver<S, 5>::make(
+                  faithful, place_observer_poles<double, 5>(smc_test::mou::faithful_state_space<double>(), z)
+                                .value()
+                                .template cast<S>())
+                  .value();
+
+  auto refused = [](auto made, int h) {
+    REQUIRE_FALSE(made.ok());
+    const Error& e = made.error();
+    INFO(e.what());
+    CHECK(e.code == ErrorCode::invalid_argument);
+    CHECK(mentions(e, "horizon h = " + std::to_string(h)));
+    CHECK(mentions(e, "exceeds MaxHorizon = 0"));
+    CHECK(mentions(e, "make_observer_controller<Sampling::command_first, H>"));  // how to raise it
+    CHECK(mentions(e, "H >= h"));
+  };
+  refused(make_observer_controller(obs, pure_ueq(model)), 1);
+  refused(make_observer_controller(obs, pure_ueq(model), smc_test::mou::command_limits<S>()), 1);
+  refused(make_observer_controller(obs, pure_ueq(model), smc_test::mou::command_limits<S>(), S(0.5)), 1);
+  refused(make_observer_controller(obs5, pure_ueq(faithful), smc_test::mou::command_limits<S>()), 3);
+  refused(make_observer_controller<Sampling::measure_first>(obs, pure_ueq(model)), 1);
+  // Raised as the message says, the same parts compose.
+  CHECK(make_observer_controller<Sampling::command_first, 1>(obs, pure_ueq(model)).ok());
+  CHECK(make_observer_controller<Sampling::measure_first, 1>(obs, pure_ueq(model)).ok());
+  CHECK(make_observer_controller<Sampling::command_first, 3>(obs5, pure_ueq(faithful)).ok());
+  // A D ≠ 0 model (h = 0) needs no preview: the default composes.
+  CHECK(make_observer_controller(Obs2<S>::make(full, smc_test::fast_observer_gain(full)).value(), pure_ueq(full)).ok());
 }
 
 TEMPLATE_TEST_CASE("measure_first with D = 0 and a current-form observer", "[control][observer_controller]", float,
@@ -156,11 +208,12 @@ TEMPLATE_TEST_CASE("measure_first with D = 0 and a current-form observer", "[con
   const Mat<S, 1, 1> zero = Mat<S, 1, 1>::Zero();
   const auto model = DiscreteStateSpace<S, 2>::make(full.A(), full.B(), full.C(), zero, full.sample_time()).value();
   const std::array<std::complex<S>, 2> z{std::complex<S>(S(0.5), S(0)), std::complex<S>(S(0.6), S(0))};
-  for (auto form : {ObserverForm::current, ObserverForm::predictor}) {
-    auto obs = Obs2<S>::make(model, place_observer_poles<S, 2>(model, z, form).value(), form).value();
+  for_each_constant<ObserverForm::current, ObserverForm::predictor>([&](auto observer_form) {
+    constexpr ObserverForm form = decltype(observer_form)::value;
+    auto obs = LuenbergerObserver<S, 2, form>::make(model, place_observer_poles<S, 2>(model, z, form).value()).value();
     // Without its feedthrough the model has far less gain at 50 Hz: the 30 µm sine needs
-    // ≈ 5.7 V, so this protocol test runs without the ±4 V limits.
-    auto c = make_observer_controller<Sampling::measure_first>(obs, pure_ueq(model)).value();
+    // ≈ 5.7 V, so this protocol test runs without the ±4 V limits. Relative degree 1: h = 1.
+    auto c = make_observer_controller<Sampling::measure_first, 1>(obs, pure_ueq(model)).value();
     REQUIRE(c.horizon() == 1);
     auto plant = DiscretePlant<S, 2>::make(model, Vec<S, 2>(S(0.3), S(0.1))).value();
     double late = 0;
@@ -172,7 +225,7 @@ TEMPLATE_TEST_CASE("measure_first with D = 0 and a current-form observer", "[con
     }
     INFO("form = " << to_string(form));
     CHECK(late <= 300 * double(eps<S>()) * smc_test::amplitude_um);
-  }
+  });
 
   // measure_first refuses D ≠ 0 (an algebraic loop), a current-estimate law needs a current form.
   auto obs_full = Obs2<S>::make(full, smc_test::fast_observer_gain(full)).value();
@@ -184,8 +237,8 @@ TEMPLATE_TEST_CASE("measure_first with D = 0 and a current-form observer", "[con
   auto need = make_observer_controller<Sampling::measure_first>(pred, CurrentEstimateLaw<S, 2>{});
   REQUIRE_FALSE(need.ok());
   CHECK(mentions(need.error(), "ObserverForm::current"));
-  auto cur = Obs2<S>::make(model, place_observer_poles<S, 2>(model, z, ObserverForm::current).value(),
-                           ObserverForm::current)
+  auto cur = LuenbergerObserver<S, 2, ObserverForm::current>::make(
+                 model, place_observer_poles<S, 2>(model, z, ObserverForm::current).value())
                  .value();
   CHECK(make_observer_controller<Sampling::measure_first>(cur, CurrentEstimateLaw<S, 2>{}).ok());
 }
@@ -220,6 +273,49 @@ TEMPLATE_TEST_CASE("The observer is advanced with the limited command actually a
   CHECK(clipped > 100);
 }
 
+TEMPLATE_TEST_CASE("Controller accessors; the switching term is request() - law().last_equivalent_control()",
+                   "[control][observer_controller]", float, double) {
+  using S = TestType;
+  const auto model = smc_test::thesis_model<S>();
+  SlidingModeParams<S> p;
+  p.switching.gain = S(1);  // the relay term ±1 V: it alone moves u by 2 V a sample
+  auto c = make_observer_controller(Obs2<S>::make(model, smc_test::thesis_observer_gain(model)).value(),
+                                    SlidingModeLaw<S, 2>::make(model, p).value(), smc_test::mou::command_limits<S>(),
+                                    S(0.5))
+               .value();
+  STATIC_REQUIRE(std::is_same_v<typename decltype(c)::limiter_type, OutputLimiter<S>>);
+  CHECK(c.limiter().max_rate() == S(0.5));
+  CHECK_FALSE(c.state().started);
+  auto plant = DiscretePlant<S, 2>::make(model).value();
+  S y = plant.output();
+  S u_prev = S(0);
+  int rate_limited = 0;
+  for (long k = 0; k < 1000; ++k) {
+    const S u = c.step(S(reference(k)), y);
+    CHECK(c.output() == u);
+    CHECK(c.limiter().output() == u);
+    CHECK(c.state().request == c.request());
+    CHECK(c.state().faults == c.faults());
+    CHECK(c.state().started);
+    // U = Ueq + K sgn S (d > 0): the term is what the request adds to the equivalent control.
+    const S ueq = c.law().last_equivalent_control();
+    const S s_used = c.law().surface().value();
+    const double w = double(c.request()) - double(ueq);
+    const double expect = s_used > 0 ? 1.0 : (s_used < 0 ? -1.0 : 0.0);
+    CHECK(w == Approx(expect).margin(4 * double(std::numeric_limits<S>::epsilon()) * (4 + std::abs(double(ueq)))));
+    if (k == 0) CHECK(w == 0);  // no error yet: S = 0
+    if (has(c.faults(), Fault::rate_limited)) {
+      ++rate_limited;
+      CHECK(double(std::abs(u - u_prev)) == Approx(0.5).epsilon(1e-5));
+    } else {
+      CHECK(std::abs(u - u_prev) <= S(0.5) * (1 + 4 * std::numeric_limits<S>::epsilon()));
+    }
+    y = plant.step(u);
+    u_prev = u;
+  }
+  CHECK(rate_limited > 100);
+}
+
 TEMPLATE_TEST_CASE("Integrators hold while the output is clipped (option)", "[control][observer_controller]", float,
                    double) {
   using S = TestType;
@@ -229,8 +325,7 @@ TEMPLATE_TEST_CASE("Integrators hold while the output is clipped (option)", "[co
     SlidingModeParams<S> p;
     p.switching.gain = S(9.5);
     auto c = make_observer_controller(Obs2<S>::make(model, L).value(), SlidingModeLaw<S, 2>::make(model, p).value(),
-                                      smc_test::mou::command_limits<S>(), std::numeric_limits<S>::infinity(),
-                                      ObserverControllerOptions{hold})
+                                      smc_test::mou::command_limits<S>(), ObserverControllerOptions{hold})
                  .value();
     auto plant = DiscretePlant<S, 2>::make(model).value();
     S y = plant.output();
@@ -262,12 +357,12 @@ TEMPLATE_TEST_CASE("Non-finite reference or measurement: finite, limited output,
   const double phi_star = 7.56088 * 1.0 * (2 * 4000 + 20);
 
   // Pure Ueq (exact tracking to show recovery to rounding) and a boundary-layer SMC.
-  for (int variant = 0; variant < 2; ++variant) {
-    SlidingModeParams<S> p;
-    p.switching = variant == 0 ? SwitchingParams<S>{S(0), Switching::sign, S(1)}
-                               : SwitchingParams<S>{S(1), Switching::saturation, S(2 * phi_star)};
-    auto c = make_observer_controller(Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value(),
-                                      SlidingModeLaw<S, 2>::make(model, p).value(), smc_test::mou::command_limits<S>())
+  SlidingModeParams<S> pure, layer;
+  pure.switching = {S(0), S(1)};
+  layer.switching = {S(1), S(2 * phi_star)};
+  auto run = [&](const char* variant, auto law) {
+    auto c = make_observer_controller(Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value(), law,
+                                      smc_test::mou::command_limits<S>())
                  .value();
     auto plant = DiscretePlant<S, 2>::make(model).value();
     S y = plant.output();
@@ -291,7 +386,9 @@ TEMPLATE_TEST_CASE("Non-finite reference or measurement: finite, limited output,
     INFO("variant " << variant);
     // Recovered: back to rounding level within 10 samples of the last bad sample.
     CHECK(after <= 300 * ulp);
-  }
+  };
+  run("pure Ueq", SlidingModeLaw<S, 2>::make(model, pure).value());
+  run("boundary layer", SlidingModeLaw<S, 2, Saturation>::make(model, layer).value());
 }
 
 TEMPLATE_TEST_CASE("reset() replays the same run; the thesis controller is a few lines", "[control][observer_controller]",
