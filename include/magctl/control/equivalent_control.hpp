@@ -120,7 +120,7 @@ class EquivalentControl {
 
   /// Ueq(k) = (r(k+h) − g x̂(k)) / d.
   [[nodiscard, gnu::always_inline]] S compute(S reference_ahead, const Vec<S, N>& estimate) const noexcept {
-    return inv_gain_ * reference_ahead - state_gain_.dot(estimate);
+    return detail::scaled_minus_dot(inv_gain_, reference_ahead, state_gain_, estimate);
   }
 
   /// h: how many samples ahead the reference must be (0 when D ≠ 0, else the relative degree ρ).

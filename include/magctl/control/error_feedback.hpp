@@ -87,9 +87,9 @@ class ErrorFeedbackController {
                                    OutputLimiter<S>::make(limits, max_rate_per_sample).value());
   }
 
-  [[nodiscard]] S step(S r, S y) noexcept { return step(r, y, S(0)); }
+  [[nodiscard, gnu::always_inline]] S step(S r, S y) noexcept { return step(r, y, S(0)); }
 
-  [[nodiscard]] S step(S r, S y, S feedforward) noexcept {
+  [[nodiscard, gnu::always_inline]] S step(S r, S y, S feedforward) noexcept {
     return law_.step(r, y, feedforward, limiter_);
   }
 

@@ -208,10 +208,10 @@ class Pid {
   }
 
   /// u(k) = limit(v(k)) with no feed-forward.
-  [[nodiscard]] S step(S r, S y) noexcept { return step(r, y, S(0), limiter_); }
+  [[nodiscard, gnu::always_inline]] S step(S r, S y) noexcept { return step(r, y, S(0), limiter_); }
 
   /// u(k) = limit(P + I + D + u_ff) with this controller's own limits.
-  [[nodiscard]] S step(S r, S y, S feedforward) noexcept { return step(r, y, feedforward, limiter_); }
+  [[nodiscard, gnu::always_inline]] S step(S r, S y, S feedforward) noexcept { return step(r, y, feedforward, limiter_); }
 
   /// One sample limited by `limiter` (anything with `S apply(S)` that holds its last output on
   /// NaN, such as `OutputLimiter`) instead of the own limits: what a composite calls. The

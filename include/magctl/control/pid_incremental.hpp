@@ -75,9 +75,9 @@ class IncrementalPid {
     return IncrementalPid(params);
   }
 
-  [[nodiscard]] S step(S r, S y) noexcept { return step(r, y, S(0), limiter_); }
+  [[nodiscard, gnu::always_inline]] S step(S r, S y) noexcept { return step(r, y, S(0), limiter_); }
 
-  [[nodiscard]] S step(S r, S y, S feedforward) noexcept { return step(r, y, feedforward, limiter_); }
+  [[nodiscard, gnu::always_inline]] S step(S r, S y, S feedforward) noexcept { return step(r, y, feedforward, limiter_); }
 
   /// One sample limited by `limiter` instead of the own limits (what a composite calls); the
   /// form accumulates the output `limiter` really applied.

@@ -229,9 +229,7 @@ struct VariableGainReaching {
       S um = ueq;
       if constexpr (with_model) {
         um = eq.compute(ctx.reference, xm_);
-        Vec<S, N> next;
-        next.noalias() = a_.lazyProduct(xm_) + b_ * um;
-        xm_ = next;
+        xm_ = detail::affine(a_, xm_, b_, um);
       }
       um_ = um;
       return direction_ * sw_.step(s, ctx.previous_command, um);

@@ -51,6 +51,48 @@ template <class Derived>
   return true;
 }
 
+namespace detail {
+
+/// M x + b u (+ l y): the fixed-size affine maps of the per-sample paths, written as one
+/// multiply-add per term so that every compiler contracts them to FMAs and inlines them (GCC
+/// may call the general Eigen product assignment out of line; clang does not fuse across
+/// Eigen's expression nodes). The result is computed into a new vector: x may alias it.
+template <class M, class X, class B>
+[[nodiscard, gnu::always_inline]] inline auto affine(const M& m, const X& x, const B& b,
+                                                    typename X::Scalar u) noexcept {
+  using S = typename X::Scalar;
+  Eigen::Matrix<S, X::RowsAtCompileTime, 1> out;
+  for (Index i = 0; i < x.size(); ++i) {
+    S acc = b.coeff(i) * u;
+    for (Index j = 0; j < x.size(); ++j) acc = m.coeff(i, j) * x.coeff(j) + acc;
+    out.coeffRef(i) = acc;
+  }
+  return out;
+}
+template <class M, class X, class B, class L>
+[[nodiscard, gnu::always_inline]] inline auto affine(const M& m, const X& x, const B& b, typename X::Scalar u,
+                                                    const L& l, typename X::Scalar y) noexcept {
+  using S = typename X::Scalar;
+  Eigen::Matrix<S, X::RowsAtCompileTime, 1> out;
+  for (Index i = 0; i < x.size(); ++i) {
+    S acc = b.coeff(i) * u + l.coeff(i) * y;
+    for (Index j = 0; j < x.size(); ++j) acc = m.coeff(i, j) * x.coeff(j) + acc;
+    out.coeffRef(i) = acc;
+  }
+  return out;
+}
+/// k r − g·x with one multiply-add per term.
+template <class G, class X>
+[[nodiscard, gnu::always_inline]] inline typename X::Scalar scaled_minus_dot(typename X::Scalar k, typename X::Scalar r,
+                                                                           const G& g, const X& x) noexcept {
+  using S = typename X::Scalar;
+  S acc = k * r;
+  for (Index j = 0; j < x.size(); ++j) acc = acc - g.coeff(j) * x.coeff(j);
+  return acc;
+}
+
+}  // namespace detail
+
 /// Symmetric limits [lo, hi] with validation left to the factory that owns them.
 template <Scalar S>
 struct Limits {

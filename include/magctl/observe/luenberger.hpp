@@ -332,19 +332,15 @@ class LuenbergerObserver {
   /// prior ← F prior + G u + L y (predictor, measured), A prior + B u (predictor, no
   /// measurement), A posterior + B u (current).
   [[gnu::always_inline]] void time_update(S u, S y, bool measured) noexcept {
-    // lazyProduct: a coefficient-wise product that is always inlined (GCC does not always
-    // inline the general product assignment for fixed sizes; a call per sample was measured).
-    Vector next;
     if constexpr (predictor) {
       if (measured) {
-        next.noalias() = f_.lazyProduct(st_.prior) + g_ * u + gain_ * y;
+        st_.prior = detail::affine(f_, st_.prior, g_, u, gain_, y);
       } else {
-        next.noalias() = model_.A().lazyProduct(st_.prior) + model_.B().col(0) * u;
+        st_.prior = detail::affine(model_.A(), st_.prior, model_.B().col(0), u);
       }
     } else {
-      next.noalias() = model_.A().lazyProduct(st_.posterior) + model_.B().col(0) * u;
+      st_.prior = detail::affine(model_.A(), st_.posterior, model_.B().col(0), u);
     }
-    st_.prior = next;
   }
 
   [[nodiscard]] static Result<S> validate_gain(const Model& plant, const Vector& gain) noexcept {
