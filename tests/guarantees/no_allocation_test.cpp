@@ -255,6 +255,20 @@ void require_heap_free(const char* what, const Tally& t) {
 constexpr int steps = 1000;
 constexpr std::size_t table = 1024;
 
+/// `heap_calls_in` around `steps` calls of `body(k, i)` (i = k mod table: the index into the
+/// signal tables), then `after()` (a reset, say) still inside the armed region.
+template <class F, class G>
+Tally heap_calls_per_step(F&& body, G&& after) {
+  return heap_calls_in([&] {
+    for (int k = 0; k < steps; ++k) body(k, static_cast<std::size_t>(k) % table);
+    after();
+  });
+}
+template <class F>
+Tally heap_calls_per_step(F&& body) {
+  return heap_calls_per_step(body, [] {});
+}
+
 /// Inputs that vary from sample to sample: a 50 Hz reference at 4 kHz (µm), a plausible
 /// measurement, a command (V); the `faulty_` copies put NaN/±inf into a few samples.
 template <class S>
@@ -429,37 +443,28 @@ TEMPLATE_TEST_CASE("model/: TransferFunction, DiscretePlant, DelayedPlant and De
   auto tf = TransferFunction<S>::make(mou::transfer_numerator<S>(), mou::transfer_denominator<S>(),
                                       mou::transfer_dead_time)
                 .value();
-  require_heap_free("TransferFunction::step", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        sink += tf.step(i % 97 == 13 ? sig.y_faulty[i] : sig.u[i]);  // NaN/inf held
-                      }
+  require_heap_free("TransferFunction::step", heap_calls_per_step([&](int, std::size_t i) {
+                      sink += tf.step(i % 97 == 13 ? sig.y_faulty[i] : sig.u[i]);  // NaN/inf held
                     }));
 
   auto fir = TransferFunction<S>::make(mou::fir_numerator<S>(), Polynomial<S>::make({S(1)}).value(), 0).value();
-  require_heap_free("TransferFunction::step (FIR, eq. 3.8)", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) sink += fir.step(sig.u[static_cast<std::size_t>(k) % table]);
-                    }));
+  require_heap_free("TransferFunction::step (FIR, eq. 3.8)",
+                    heap_calls_per_step([&](int, std::size_t i) { sink += fir.step(sig.u[i]); }));
 
   auto plant = DiscretePlant<S, 2>::make(mou::delay_free_state_space<S>()).value();
-  require_heap_free("DiscretePlant<2>::step", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) sink += plant.step(sig.u[static_cast<std::size_t>(k) % table]);
-                    }));
+  require_heap_free("DiscretePlant<2>::step",
+                    heap_calls_per_step([&](int, std::size_t i) { sink += plant.step(sig.u[i]); }));
 
   auto plant5 = DiscretePlant<S, 5>::make(mou::faithful_state_space<S>()).value();
-  require_heap_free("DiscretePlant<5>::step", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) sink += plant5.step(sig.u[static_cast<std::size_t>(k) % table]);
-                    }));
+  require_heap_free("DiscretePlant<5>::step",
+                    heap_calls_per_step([&](int, std::size_t i) { sink += plant5.step(sig.u[i]); }));
 
   auto delayed = DelayedPlant<S, 2>::make(mou::faithful_realisation<S>()).value();
-  require_heap_free("DelayedPlant<2>::step", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) sink += delayed.step(sig.u[static_cast<std::size_t>(k) % table]);
-                    }));
+  require_heap_free("DelayedPlant<2>::step",
+                    heap_calls_per_step([&](int, std::size_t i) { sink += delayed.step(sig.u[i]); }));
 
   auto line = DelayLine<S, 16>::make(3).value();
-  require_heap_free("DelayLine::step", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) sink += line.step(sig.u[static_cast<std::size_t>(k) % table]);
-                    }));
+  require_heap_free("DelayLine::step", heap_calls_per_step([&](int, std::size_t i) { sink += line.step(sig.u[i]); }));
 
   require_heap_free("reset()", heap_calls_in([&] {
                       tf.reset();
@@ -484,14 +489,12 @@ TEMPLATE_TEST_CASE("observe/: LuenbergerObserver in both forms steps without the
   const auto model5 = mou::faithful_state_space<S>();   // 5 states, D = 0
 
   auto run = [&](const char* what, auto& obs) {
-    require_heap_free(what, heap_calls_in([&] {
-                        for (int k = 0; k < steps; ++k) {
-                          const std::size_t i = static_cast<std::size_t>(k) % table;
-                          obs.step(i % 211 == 17 ? sig.r_faulty[i] : sig.u[i], sig.y_faulty[i]);
-                          sink += obs.estimate()[0];
-                        }
-                        obs.reset();
-                      }));
+    require_heap_free(what, heap_calls_per_step(
+                                [&](int, std::size_t i) {
+                                  obs.step(i % 211 == 17 ? sig.r_faulty[i] : sig.u[i], sig.y_faulty[i]);
+                                  sink += obs.estimate()[0];
+                                },
+                                [&] { obs.reset(); }));
   };
   auto pred = LuenbergerObserver<S, 2>::make(model, observer_gain_from_s(model)).value();
   run("LuenbergerObserver<2> predictor, D != 0, thesis poles", pred);
@@ -505,25 +508,20 @@ TEMPLATE_TEST_CASE("observe/: LuenbergerObserver in both forms steps without the
   // (No 5-state current form: the delay states make A singular, which that form refuses.)
 
   // The two-call protocol a controller uses.
-  require_heap_free("LuenbergerObserver correct()/predict()", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        cur0.correct(sig.y_faulty[i]);
-                        sink += cur0.estimate()[1];
-                        cur0.predict(sig.u[i]);
-                      }
+  require_heap_free("LuenbergerObserver correct()/predict()", heap_calls_per_step([&](int, std::size_t i) {
+                      cur0.correct(sig.y_faulty[i]);
+                      sink += cur0.estimate()[1];
+                      cur0.predict(sig.u[i]);
                     }));
   // The composed controllers' fused sample (the caller has tested y).
   auto run_advance = [&](const char* what, auto& obs) {
-    require_heap_free(what, heap_calls_in([&] {
-                        for (int k = 0; k < steps; ++k) {
-                          const std::size_t i = static_cast<std::size_t>(k) % table;
-                          const bool y_valid = i % 97 != 13;
-                          obs.advance(sig.u[i], y_valid ? sig.y[i] : sig.y_faulty[i], y_valid);
-                          sink += obs.prediction()[0];
-                        }
-                        obs.reset();
-                      }));
+    require_heap_free(what, heap_calls_per_step(
+                                [&](int, std::size_t i) {
+                                  const bool y_valid = i % 97 != 13;
+                                  obs.advance(sig.u[i], y_valid ? sig.y[i] : sig.y_faulty[i], y_valid);
+                                  sink += obs.prediction()[0];
+                                },
+                                [&] { obs.reset(); }));
   };
   run_advance("LuenbergerObserver<2>::advance, predictor", pred);
   run_advance("LuenbergerObserver<2>::advance, current, D != 0", cur);
@@ -542,13 +540,9 @@ TEMPLATE_TEST_CASE("control/: Pid, IncrementalPid, OutputLimiter and ErrorFeedba
   constexpr S T = S(1) / S(4000);
 
   auto run = [&](const char* what, auto& c) {
-    require_heap_free(what, heap_calls_in([&] {
-                        for (int k = 0; k < steps; ++k) {
-                          const std::size_t i = static_cast<std::size_t>(k) % table;
-                          sink += c.step(sig.r_faulty[i], sig.y_faulty[i]);
-                        }
-                        c.reset();
-                      }));
+    require_heap_free(what,
+                      heap_calls_per_step([&](int, std::size_t i) { sink += c.step(sig.r_faulty[i], sig.y_faulty[i]); },
+                                          [&] { c.reset(); }));
   };
 
   // The thesis's PID (§4.2): Kp = 0.45, Ki = 0, Kd = 1e-5, ±4 V.
@@ -566,27 +560,23 @@ TEMPLATE_TEST_CASE("control/: Pid, IncrementalPid, OutputLimiter and ErrorFeedba
                                                            .max_rate = S(0.05)})
                     .value();
   run("Pid (filtered derivative on measurement, back-calculation, rate limit)", pid_bc);
-  require_heap_free("Pid with feed-forward, manual mode, set_params", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        if (k == 300) (void)pid_bc.set_manual(S(1));
-                        if (k == 400) pid_bc.set_auto();
-                        if (k == 500)
-                          (void)pid_bc.set_params({.kp = S(0.3), .ki = S(100), .sample_time = T, .kt = S(500),
-                                                   .limits = mou::command_limits<S>()});
-                        sink += pid_bc.step(sig.r_faulty[i], sig.y_faulty[i], sig.u[i]);
-                      }
-                    }));
+  require_heap_free(
+      "Pid with feed-forward, manual mode, set_params", heap_calls_per_step([&](int k, std::size_t i) {
+        if (k == 300) (void)pid_bc.set_manual(S(1));
+        if (k == 400) pid_bc.set_auto();
+        if (k == 500)
+          (void)pid_bc.set_params(
+              {.kp = S(0.3), .ki = S(100), .sample_time = T, .kt = S(500), .limits = mou::command_limits<S>()});
+        sink += pid_bc.step(sig.r_faulty[i], sig.y_faulty[i], sig.u[i]);
+      }));
 
   auto inc = IncrementalPid<S>::make({.kp = S(0.45), .kd = S(1e-5), .sample_time = T, .limits = mou::command_limits<S>()})
                  .value();
   run("IncrementalPid (thesis gains)", inc);
 
   auto lim = OutputLimiter<S>::make(mou::command_limits<S>(), S(0.1)).value();
-  require_heap_free("OutputLimiter::apply", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k)
-                        sink += lim.apply(S(0.3) * sig.y_faulty[static_cast<std::size_t>(k) % table]);
-                    }));
+  require_heap_free("OutputLimiter::apply",
+                    heap_calls_per_step([&](int, std::size_t i) { sink += lim.apply(S(0.3) * sig.y_faulty[i]); }));
   auto amp = AmplitudeLimiter<S>::make(mou::command_limits<S>()).value();
   require_heap_free("AmplitudeLimiter::apply and OutputLimiter::limit", heap_calls_in([&] {
                       Fault flags = Fault::none;
@@ -628,56 +618,45 @@ TEMPLATE_TEST_CASE("control/: sliding surfaces, switching terms and every slidin
       p.derivative_time_constant = order == 3 ? S(1e-3) : S(0);
       p.integration = order == 2 ? Integration::trapezoid : Integration::rectangle;
       auto surface = SlidingSurface<S, order>::make(p).value();
-      require_heap_free("SlidingSurface::update", heap_calls_in([&] {
-                          for (int k = 0; k < steps; ++k) {
-                            const std::size_t i = static_cast<std::size_t>(k) % table;
-                            sink += surface.update(sig.r_faulty[i] - sig.y[i], k % 50 != 0);
-                          }
-                          surface.reset();
-                        }));
-      require_heap_free("SlidingSurface::update_finite", heap_calls_in([&] {
-                          for (int k = 0; k < steps; ++k) {
-                            const std::size_t i = static_cast<std::size_t>(k) % table;
-                            sink += surface.update_finite(sig.r[i] - sig.y[i], k % 50 != 0);
-                          }
-                          surface.reset();
-                        }));
+      require_heap_free("SlidingSurface::update", heap_calls_per_step(
+                                                      [&](int k, std::size_t i) {
+                                                        sink += surface.update(sig.r_faulty[i] - sig.y[i], k % 50 != 0);
+                                                      },
+                                                      [&] { surface.reset(); }));
+      require_heap_free(
+          "SlidingSurface::update_finite",
+          heap_calls_per_step(
+              [&](int k, std::size_t i) { sink += surface.update_finite(sig.r[i] - sig.y[i], k % 50 != 0); },
+              [&] { surface.reset(); }));
     }
   });
 
   for_each_type<Sign, Saturation, Tanh>([&](auto f) {
     auto sw = FixedGainSwitching<S, typename decltype(f)::type>::make({S(2), S(0.5)}).value();
-    require_heap_free("FixedGainSwitching::term", heap_calls_in([&] {
-                        for (int k = 0; k < steps; ++k) sink += sw.term(sig.y[static_cast<std::size_t>(k) % table]);
-                      }));
+    require_heap_free("FixedGainSwitching::term",
+                      heap_calls_per_step([&](int, std::size_t i) { sink += sw.term(sig.y[i]); }));
   });
   for_each_type<Sign, Saturation, Tanh, TimeVaryingLayer>([&](auto layer) {
     VariableGainParams<S> p;
     p.a = S(1.2);
     p.gain_max = S(4);
     auto sw = VariableGainSwitching<S, typename decltype(layer)::type>::make(p).value();
-    require_heap_free("VariableGainSwitching::step", heap_calls_in([&] {
-                        for (int k = 0; k < steps; ++k) {
-                          const std::size_t i = static_cast<std::size_t>(k) % table;
-                          sink += sw.step(sig.y[i], sig.u[i], S(0.5) * sig.u[(i + 1) % table]);
-                        }
-                        sw.reset();
-                      }));
+    require_heap_free(
+        "VariableGainSwitching::step",
+        heap_calls_per_step(
+            [&](int, std::size_t i) { sink += sw.step(sig.y[i], sig.u[i], S(0.5) * sig.u[(i + 1) % table]); },
+            [&] { sw.reset(); }));
   });
   auto sta = SuperTwisting<S>::make({S(1), S(50), S(2), S(0), S(0.00025)}).value();
-  require_heap_free("SuperTwisting::step", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) sink += sta.step(sig.y[static_cast<std::size_t>(k) % table], k % 7 != 0);
-                      sta.reset();
-                    }));
+  require_heap_free(
+      "SuperTwisting::step",
+      heap_calls_per_step([&](int k, std::size_t i) { sink += sta.step(sig.y[i], k % 7 != 0); }, [&] { sta.reset(); }));
 
   auto eq = EquivalentControl<S, 2>::make(model).value();
   Vec<S, 2> xh(S(0.1), S(-0.2));
-  require_heap_free("EquivalentControl::compute", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        xh[0] = sig.u[i];
-                        sink += eq.compute(sig.r[i], xh);
-                      }
+  require_heap_free("EquivalentControl::compute", heap_calls_per_step([&](int, std::size_t i) {
+                      xh[0] = sig.u[i];
+                      sink += eq.compute(sig.r[i], xh);
                     }));
 
   // The laws themselves, stepped with a hand-filled context.
@@ -816,34 +795,26 @@ TEMPLATE_TEST_CASE("ident/: StreamingArx::update and RecursiveLeastSquares::upda
 
   // ARX(2, 3, nk = 3): the thesis's transfer-function structure; 1000 samples fold ~60 blocks.
   auto arx = ident::StreamingArx<S, 2, 3>::make(3).value();
-  require_heap_free("StreamingArx<2,3>::update", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        arx.update(sig.u[i], i % 97 == 13 ? sig.y_faulty[i] : sig.y[i]);  // gaps included
-                      }
+  require_heap_free("StreamingArx<2,3>::update", heap_calls_per_step([&](int, std::size_t i) {
+                      arx.update(sig.u[i], i % 97 == 13 ? sig.y_faulty[i] : sig.y[i]);  // gaps included
                     }));
   CHECK(arx.samples() > 900);
   CHECK(arx.rows() > 800);
   auto arx_i = ident::StreamingArx<S, 0, 5, true, 8, 4>::make(4).value();
-  require_heap_free("StreamingArx<0,5,intercept>::update and reset", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        arx_i.update(sig.u[i], sig.y[i]);
-                      }
-                      arx_i.reset();
-                    }));
+  require_heap_free(
+      "StreamingArx<0,5,intercept>::update and reset",
+      heap_calls_per_step([&](int, std::size_t i) { arx_i.update(sig.u[i], sig.y[i]); }, [&] { arx_i.reset(); }));
 
   auto rls = ident::RecursiveLeastSquares<S, 4>::make({S(0.995), S(100), S(10)}).value();
   Vec<S, 4> phi = Vec<S, 4>::Zero();
   S sink = 0;
-  require_heap_free("RecursiveLeastSquares<4>::update", heap_calls_in([&] {
-                      for (int k = 0; k < steps; ++k) {
-                        const std::size_t i = static_cast<std::size_t>(k) % table;
-                        phi << sig.u[i], sig.u[(i + table - 1) % table], -sig.y[(i + table - 1) % table],
-                            i % 211 == 17 ? sig.r_faulty[i] : S(1);
-                        sink += rls.update(phi, sig.y[i]);
-                      }
-                      rls.reset();
-                    }));
+  require_heap_free("RecursiveLeastSquares<4>::update", heap_calls_per_step(
+                                                            [&](int, std::size_t i) {
+                                                              phi << sig.u[i], sig.u[(i + table - 1) % table],
+                                                                  -sig.y[(i + table - 1) % table],
+                                                                  i % 211 == 17 ? sig.r_faulty[i] : S(1);
+                                                              sink += rls.update(phi, sig.y[i]);
+                                                            },
+                                                            [&] { rls.reset(); }));
   CHECK(std::isfinite(sink));
 }
