@@ -479,9 +479,9 @@ struct ObserverCase {
     }
   };
 
-  /// x' = F x + G u + L y (F = A − L C, G = B − L D: the library's form), A x + B u without y.
+  /// x' = A x + G u + L (y − C x) (G = B − L D: the library's form), A x + B u without y.
   struct Scalar {
-    S a11, a12, a21, a22, b1, b2, f11, f12, f21, f22, g1, g2, l1, l2;
+    S a11, a12, a21, a22, b1, b2, c1, c2, g1, g2, l1, l2;
     S x1 = 0, x2 = 0;
     bool fault = false;
     Scalar() {
@@ -489,9 +489,9 @@ struct ObserverCase {
       const auto l = observer_gain<S>();
       a11 = m.A()(0, 0), a12 = m.A()(0, 1), a21 = m.A()(1, 0), a22 = m.A()(1, 1);
       b1 = m.B()(0, 0), b2 = m.B()(1, 0);
-      const S c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
+      c1 = m.C()(0, 0), c2 = m.C()(0, 1);
+      const S d = m.D()(0, 0);
       l1 = l[0], l2 = l[1];
-      f11 = a11 - l1 * c1, f12 = a12 - l1 * c2, f21 = a21 - l2 * c1, f22 = a22 - l2 * c2;
       g1 = b1 - l1 * d, g2 = b2 - l2 * d;
     }
     S step(const Sample<S>& s) {
@@ -502,8 +502,9 @@ struct ObserverCase {
       }
       S n1, n2;
       if (!fault) {
-        n1 = f11 * x1 + f12 * x2 + (g1 * s.u + l1 * s.y);
-        n2 = f21 * x1 + f22 * x2 + (g2 * s.u + l2 * s.y);
+        const S res = s.y - (c1 * x1 + c2 * x2);
+        n1 = a11 * x1 + a12 * x2 + (g1 * s.u + l1 * res);
+        n2 = a21 * x1 + a22 * x2 + (g2 * s.u + l2 * res);
       } else {
         n1 = a11 * x1 + a12 * x2 + b1 * s.u;
         n2 = a21 * x1 + a22 * x2 + b2 * s.u;
@@ -515,7 +516,7 @@ struct ObserverCase {
   };
 
   struct Dynamic {
-    DynMat<S> a, f;
+    DynMat<S> a;
     DynVec<S> b, g, l, x, next;
     DynRow<S> c;
     S d;
@@ -526,7 +527,6 @@ struct ObserverCase {
       c = m.C();
       d = m.D()(0, 0);
       l = observer_gain<S>();
-      f = a - l * c;
       g = b - l * d;
       x = DynVec<S>::Zero(2);
       next = DynVec<S>::Zero(2);
@@ -534,8 +534,8 @@ struct ObserverCase {
     S step(const Sample<S>& s) {
       if (!std::isfinite(s.u)) return x(0);
       if (std::isfinite(s.y)) {
-        next.noalias() = f * x;
-        next += g * s.u + l * s.y;
+        next.noalias() = a * x;
+        next += g * s.u + l * (s.y - c.dot(x));
       } else {
         next.noalias() = a * x;
         next += b * s.u;
@@ -551,7 +551,7 @@ struct ObserverCase {
     S step(const Sample<S>& s) {
       if (!std::isfinite(s.u)) return this->x(0);
       if (std::isfinite(s.y)) {
-        this->x = this->f * this->x + this->g * s.u + this->l * s.y;
+        this->x = this->a * this->x + this->g * s.u + this->l * (s.y - (this->c * this->x).value());
       } else {
         this->x = this->a * this->x + this->b * s.u;
       }
@@ -770,8 +770,8 @@ struct ControllerCase {
   };
 
   struct Scalar {
-    // observer, in the library's form x' = F x + G u + L y
-    S a11, a12, a21, a22, b1, b2, f11, f12, f21, f22, g1, g2, l1, l2, x1 = 0, x2 = 0;
+    // observer, in the library's form x' = A x + G u + L (y − C x)
+    S a11, a12, a21, a22, b1, b2, c1, c2, g1, g2, l1, l2, x1 = 0, x2 = 0;
     // law
     ScalarSurface<S> surface = ScalarSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
     ScalarUeq<S> ueq = ScalarUeq<S>::make(model<S>());
@@ -785,9 +785,9 @@ struct ControllerCase {
       const auto l = observer_gain<S>();
       a11 = m.A()(0, 0), a12 = m.A()(0, 1), a21 = m.A()(1, 0), a22 = m.A()(1, 1);
       b1 = m.B()(0, 0), b2 = m.B()(1, 0);
-      const S c1 = m.C()(0, 0), c2 = m.C()(0, 1), d = m.D()(0, 0);
+      c1 = m.C()(0, 0), c2 = m.C()(0, 1);
+      const S d = m.D()(0, 0);
       l1 = l[0], l2 = l[1];
-      f11 = a11 - l1 * c1, f12 = a12 - l1 * c2, f21 = a21 - l2 * c1, f22 = a22 - l2 * c2;
       g1 = b1 - l1 * d, g2 = b2 - l2 * d;
       const auto p = smc_params<S>(ThesisSign).switching;
       gain = p.gain;
@@ -812,8 +812,9 @@ struct ControllerCase {
         const S u = lim.u;
         S n1, n2;
         if (y_ok) {
-          n1 = f11 * x1 + f12 * x2 + (g1 * u + l1 * s.y);
-          n2 = f21 * x1 + f22 * x2 + (g2 * u + l2 * s.y);
+          const S res = s.y - (c1 * x1 + c2 * x2);
+          n1 = a11 * x1 + a12 * x2 + (g1 * u + l1 * res);
+          n2 = a21 * x1 + a22 * x2 + (g2 * u + l2 * res);
         } else {
           n1 = a11 * x1 + a12 * x2 + b1 * u;
           n2 = a21 * x1 + a22 * x2 + b2 * u;
@@ -832,7 +833,7 @@ struct ControllerCase {
   };
 
   struct Dynamic {
-    DynMat<S> a, f;
+    DynMat<S> a;
     DynVec<S> b, g, l, x, next;
     DynRow<S> c;
     S d;
@@ -849,7 +850,6 @@ struct ControllerCase {
       c = m.C();
       d = m.D()(0, 0);
       l = observer_gain<S>();
-      f = a - l * c;
       g = b - l * d;
       x = DynVec<S>::Zero(2);
       next = DynVec<S>::Zero(2);
@@ -869,8 +869,8 @@ struct ControllerCase {
       if (started) {
         const S u = lim.u;
         if (y_ok) {
-          next.noalias() = f * x;
-          next += g * u + l * s.y;
+          next.noalias() = a * x;
+          next += g * u + l * (s.y - c.dot(x));
         } else {
           next.noalias() = a * x;
           next += b * u;
@@ -901,7 +901,7 @@ struct ControllerCase {
       if (this->started) {
         const S u = this->lim.u;
         if (y_ok) {
-          this->x = this->f * this->x + this->g * u + this->l * s.y;
+          this->x = this->a * this->x + this->g * u + this->l * (s.y - (this->c * this->x).value());
         } else {
           this->x = this->a * this->x + this->b * u;
         }
@@ -918,7 +918,7 @@ struct ControllerCase {
   /// The bare equations: Scalar without the non-finite guards, the fault flags and the
   /// (infinite) rate limit — the minimum any implementation of this controller executes.
   struct Minimal {
-    S f11, f12, f21, f22, gb1, gb2, l1, l2, x1 = 0, x2 = 0;
+    S a11, a12, a21, a22, c1, c2, gb1, gb2, l1, l2, x1 = 0, x2 = 0;
     S pole, gain_d, half_t, c_int, c_e, c_d1, inv_d, g1, g2, gain, inv_phi, lo, hi;
     S u = 0, r_prev = 0, e_prev = 0, integral = 0, d1 = 0, s = 0;
     int started = 0;  // samples seen, up to 2
@@ -927,8 +927,8 @@ struct ControllerCase {
       const auto m = model<S>();
       const auto l = observer_gain<S>();
       l1 = l[0], l2 = l[1];
-      f11 = m.A()(0, 0) - l1 * m.C()(0, 0), f12 = m.A()(0, 1) - l1 * m.C()(0, 1);
-      f21 = m.A()(1, 0) - l2 * m.C()(0, 0), f22 = m.A()(1, 1) - l2 * m.C()(0, 1);
+      a11 = m.A()(0, 0), a12 = m.A()(0, 1), a21 = m.A()(1, 0), a22 = m.A()(1, 1);
+      c1 = m.C()(0, 0), c2 = m.C()(0, 1);
       gb1 = m.B()(0, 0) - l1 * m.D()(0, 0), gb2 = m.B()(1, 0) - l2 * m.D()(0, 0);
       const auto sf = ScalarSurface<S>::make(S(smc_lambda), S(0), sample_time<S>);
       pole = sf.pole, gain_d = sf.gain, half_t = sf.half_t, c_int = sf.c_int, c_e = sf.c_e, c_d1 = sf.c_d1;
@@ -946,8 +946,9 @@ struct ControllerCase {
       const S r_aligned = r_prev;
       r_prev = r;
       if (started > 0) {
-        const S n1 = f11 * x1 + f12 * x2 + (gb1 * u + l1 * y);
-        const S n2 = f21 * x1 + f22 * x2 + (gb2 * u + l2 * y);
+        const S res = y - (c1 * x1 + c2 * x2);
+        const S n1 = a11 * x1 + a12 * x2 + (gb1 * u + l1 * res);
+        const S n2 = a21 * x1 + a22 * x2 + (gb2 * u + l2 * res);
         x1 = n1;
         x2 = n2;
         const S e = r_aligned - y;

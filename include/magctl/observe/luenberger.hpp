@@ -70,12 +70,14 @@
 /// ## Form and fused step
 /// The form is a design-time choice, a template parameter: `LuenbergerObserver<S, N>` is the
 /// predictor, `LuenbergerObserver<S, N, ObserverForm::current>` the current estimator. The
-/// predictor's time update is computed from coefficients derived once,
+/// predictor's time update folds the feedthrough into a coefficient derived once,
 ///
-///     x̂(k+1|k) = F x̂(k|k−1) + G u(k) + L y(k),   F = A − L C,  G = B − L D
+///     x̂(k+1|k) = A x̂(k|k−1) + G u(k) + L (y(k) − C x̂(k|k−1)),   G = B − L D
 ///
-/// (algebraically the innovation form above), in `predict`, in `step` and in `advance`, so
-/// that `step(u, y)` and `correct(y); predict(u)` give the same bits. `advance(u, y, y_valid)`
+/// (algebraically the innovation form above; u(k) reaches the next estimate through one
+/// multiply-add), in `predict`, in `step` and in `advance`, so that `step(u, y)` and
+/// `correct(y); predict(u)` give the same bits. The residual y − C x̂ is formed first, not
+/// (A − L C) x̂ + L y: that form rounds two large terms and biases a slow observer. `advance(u, y, y_valid)`
 /// is the composed controllers' entry: one whole sample whose u the caller guarantees finite
 /// and whose y it has already tested (`y_valid`), with no test and no fault flag of its own.
 /// `innovation()` is that of the last `correct`/`predict` pair (`step` and `advance` do not
@@ -322,11 +324,7 @@ class LuenbergerObserver {
   }
 
   void derive() noexcept {
-    if constexpr (predictor) {
-      f_ = model_.A();
-      f_.noalias() -= gain_ * model_.C();
-      g_ = model_.B().col(0) - gain_ * model_.D()(0, 0);
-    }
+    if constexpr (predictor) g_ = model_.B().col(0) - gain_ * model_.D()(0, 0);
   }
 
   /// prior ← F prior + G u + L y (predictor, measured), A prior + B u (predictor, no
@@ -334,7 +332,11 @@ class LuenbergerObserver {
   [[gnu::always_inline]] void time_update(S u, S y, bool measured) noexcept {
     if constexpr (predictor) {
       if (measured) {
-        st_.prior = detail::affine(f_, st_.prior, g_, u, gain_, y);
+        // y − C x̂ first: it is small where x̂ is good, so its rounding is; (A − L C) x̂ + L y
+        // would round two large terms, and its rounded A − L C biases a slow observer
+        // coherently (measured: twice the error bound of the dead-time tests).
+        const S residual = detail::scaled_minus_dot(S(1), y, model_.C().row(0), st_.prior);
+        st_.prior = detail::affine(model_.A(), st_.prior, g_, u, gain_, residual);
       } else {
         st_.prior = detail::affine(model_.A(), st_.prior, model_.B().col(0), u);
       }
@@ -359,8 +361,7 @@ class LuenbergerObserver {
   Vector gain_;
   bool feedthrough_;
   S rho_;
-  // derived coefficients (predictor): F = A − L C, G = B − L D
-  Mat<S, N, N> f_ = Mat<S, N, N>::Zero();
+  // derived coefficient (predictor): G = B − L D
   Vector g_ = Vector::Zero();
   // state
   State st_{};
