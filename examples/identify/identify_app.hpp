@@ -9,8 +9,7 @@
 /// `args` are the command-line arguments without the program name. The return value is the
 /// exit status: 0 success, 1 bad data or identification failure (the message names the file,
 /// and the line and column for CSV errors), 2 usage error (unknown flag, missing or bad value,
-/// orders that do not fit the model). docs/tools.md is the reference; DESIGN.md ("Tools in
-/// examples/") the contract.
+/// orders that do not fit the model). docs/tools.md is the reference and the contract.
 ///
 /// What each model is fitted with:
 /// | --model | estimator                                           | condition_number reported |
@@ -528,7 +527,7 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
   for (const auto& w : r.warnings) out << "warning: " << w << "\n";
 }
 
-/// The --json object (keys of DESIGN.md, "Tools in examples/", and a few more).
+/// The --json object (the keys of docs/tools.md, "Output").
 [[nodiscard]] inline nlohmann::json report_json(const IdentifyOptions& o, const IdentifyReport& r) {
   using detail::finite_or_null;
   nlohmann::json j;

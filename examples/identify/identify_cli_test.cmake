@@ -1,6 +1,6 @@
 # ctest script (cmake -P): runs the magctl-identify program the way a user does and checks its
-# exit statuses, its messages and the keys and values of its --json object (DESIGN.md, "Tools
-# in examples/"). Inputs: -DIDENTIFY=<program> -DWORK=<scratch directory>.
+# exit statuses, its messages and the keys and values of its --json object (docs/tools.md).
+# Inputs: -DIDENTIFY=<program> -DWORK=<scratch directory>.
 #
 # The data are exact integers made here: u from a linear congruential generator in [-50, 50],
 # e in {-1, 0, 1}, y(t) = 2 u(t) + 3 u(t-1) + e(t) (u(-1) = 0). Expected values come from that

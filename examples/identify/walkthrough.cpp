@@ -1,7 +1,7 @@
 // The identification walkthrough (docs/identification.md; the README's demo for now).
 //
-// Generates data at 4 kHz from the two models of Mou (2002), chapter III, read as SEED-NOTES
-// says they must be read, and identifies them back with every model type magctl has:
+// Generates data at 4 kHz from the two models of Mou (2002), chapter III, read as its errata
+// (docs/identification.md) say they must be read, and identifies them back with every model type magctl has:
 //   (i)  the SAS PROC ARIMA transfer function, discrete time, num/den swapped back, 3-sample
 //        dead time kept (errata 1, 2, 9), with AR(1) noise and the intercept:
 //          y(t) = 0.901033 + B(q)/F(q) u(t−3) + 1/(1 − 0.6 q⁻¹) e(t)
@@ -255,7 +255,7 @@ int main(int argc, char** argv) {
   namespace ident = magctl::ident;
   const std::filesystem::path out_dir = argc > 1 ? argv[1] : MAGCTL_WALKTHROUGH_DIR;
 
-  std::printf("magctl identification walkthrough: Mou (2002), chapter III, read with SEED-NOTES\n");
+  std::printf("magctl identification walkthrough: Mou (2002), chapter III, read with the errata listed at the end\n");
   std::printf("%zu samples at %.0f Hz (%.0f s), seed %llu; input eq. 3.7: u = 2 sin(2 pi 40 t) + sin(2 pi 60 t + pi/3) V\n\n",
               n, fs, double(n) / fs, static_cast<unsigned long long>(seed));
 
@@ -313,7 +313,7 @@ int main(int argc, char** argv) {
     }
   }
   {
-    // The DT2823's D/A: 16 bits over +-10 V, 3276.8 counts per volt (SEED-NOTES, "The rig").
+    // The DT2823's D/A: 16 bits over +-10 V, 3276.8 counts per volt (the rig of the thesis, chapter II).
     Signal u_q(u_sines);
     for (double& v : u_q) v = std::round(v * 3276.8) / 3276.8;
     Gauss noise_q(seed + 2);
@@ -427,7 +427,7 @@ int main(int argc, char** argv) {
               "   OE's residuals are the coloured noise itself (r_ee(1) ~ 0.6, the AR(1) coefficient) but are\n"
               "   independent of u; BJ whitens them. A model is adequate when both columns stay inside.\n");
 
-  std::printf("\n== Errata that matter here (SEED-NOTES)\n"
+  std::printf("\n== Errata that matter here\n"
               "   1  PROC ARIMA models are discrete time (backshift operator): the poles 0.985 and 0.302 lie\n"
               "      inside the unit circle. The thesis's \"eigenvalues > 0, unstable\" reads the model as continuous.\n"
               "   2  num and den are swapped in the thesis: F (the poles) = [1 -1.2872 0.29768], B = [7.56088 -7.5816 0.2708].\n"

@@ -36,12 +36,12 @@
 /// Rank deficiency. Data are refused with `ErrorCode::rank_deficient` when the condition number
 /// exceeds `arx_condition_limit<S>()` = 0.01/ε (ε the machine epsilon of S: 4.5·10¹³ for double,
 /// 8.4·10⁴ for float): beyond it fewer than two significant digits of θ̂ survive rounding, so a
-/// single-sine input with na = 2, nb = 3 (condition ≈ 10¹⁴ or more, SEED-NOTES erratum 8) gives
+/// single-sine input with na = 2, nb = 3 (condition ≈ 10¹⁴ or more; Octave returns coefficients of order 10⁹ there) gives
 /// an error naming the condition number instead of coefficients of order 10⁹. An identically
 /// zero regressor column and a constant input are refused before the factorisation.
 ///
 /// Convention. nk is the dead time of b0: the regressor holds u(t−nk). Octave's control package
-/// `arx(..., 'nk', k)` regresses on u(t−k−1): its k is magctl's nk − 1 (SEED-NOTES erratum 8).
+/// `arx(..., 'nk', k)` regresses on u(t−k−1): its k is magctl's nk − 1 (docs/ident.md, "Conventions").
 ///
 /// | symbol | size      | meaning                                   |
 /// |--------|-----------|-------------------------------------------|
