@@ -6,12 +6,11 @@
 /// the optimiser's account of how it got there. No NLopt here: code that only passes these
 /// around (a report, a model file) needs neither NLopt nor the fit.
 ///
-/// | type          | what                                                            |
-/// |---------------|-----------------------------------------------------------------|
-/// | `PemOrders`   | na, nb, nc, nd, nf, nk, diff, intercept; `oe`, `armax`, `bj`     |
-/// | `PemOptions`  | algorithm, evaluation and round budgets, tolerances, stability margin |
-/// | `PemFit<S>`   | model, θ̂, standard errors, covariance, cost, convergence record |
-/// | `PemStop`     | why the last optimiser run stopped                              |
+/// `PemOrders` holds na, nb, nc, nd, nf, nk, diff and the intercept switch, with the named
+/// forms `oe`, `armax` and `bj`; `PemOptions` the algorithm, the evaluation and round budgets,
+/// the convergence tolerances and the stability margin; `PemFit<S>` the model, θ̂, its
+/// standard errors and covariance, the cost and the record of the search, whose last NLopt
+/// stop is a `PemStop`.
 
 #include <cstdint>
 #include <string_view>
