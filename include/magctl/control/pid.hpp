@@ -67,6 +67,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <string_view>
 
 #include "magctl/control/limiter.hpp"
 #include "magctl/core/error.hpp"
@@ -84,6 +85,22 @@ enum class AntiWindup : std::uint8_t { none, clamping, back_calculation };
 
 /// Automatic (the law computes u) or manual (the operator sets u; the law tracks it).
 enum class ControlMode : std::uint8_t { automatic, manual };
+
+/// The manual mode both PID forms share: the mode and the operator's output.
+template <Scalar S>
+struct ManualMode {
+  ControlMode mode = ControlMode::automatic;
+  S output = S(0);  ///< the operator's output while manual
+
+  [[nodiscard]] bool manual() const noexcept { return mode == ControlMode::manual; }
+  /// Manual with output `u`, if finite (`who` names the law in the error).
+  [[nodiscard]] Status set(S u, std::string_view who) noexcept {
+    if (!is_finite(u)) return make_error(ErrorCode::non_finite, who, ": manual output = ", u, " must be finite");
+    output = u;
+    mode = ControlMode::manual;
+    return {};
+  }
+};
 
 /// Parameters of `Pid`; validated by `Pid::make` and `Pid::set_params`.
 template <Scalar S>
@@ -230,8 +247,8 @@ class Pid {
     // overflow) shows up in v: one check guards the state.
     const bool valid = is_finite(v);
     law_faults_ = valid ? Fault::none : Fault::non_finite_input;
-    if (mode_ == ControlMode::manual) {
-      const S u = limiter.apply(manual_u_);
+    if (manual_.manual()) {
+      const S u = limiter.apply(manual_.output);
       if (valid) commit(u - p - d - feedforward, d, e, ed, r, y);  // I tracks the applied u
       return u;
     }
@@ -250,7 +267,7 @@ class Pid {
   /// v(k) that `step(r, y, feedforward)` would limit now (the manual value in manual mode;
   /// NaN for non-finite inputs). Changes nothing; v is affine in r, y and u_ff.
   [[nodiscard]] S propose(S r, S y, S feedforward = S(0)) const noexcept {
-    if (mode_ == ControlMode::manual) return manual_u_;
+    if (manual_.manual()) return manual_.output;
     const S p = k_.kp * (k_.b * r - y);
     const S d = k_.ad * st_.derivative + k_.bd * (k_.c * r - y - st_.ed_prev);
     const S v = (p + (k_.ci0 * (r - y) + k_.ci1 * st_.e_prev) + d + feedforward) + st_.integral;
@@ -278,16 +295,10 @@ class Pid {
 
   /// Manual mode with operator output `u_manual` (still limited). Take at least one step in
   /// manual before `set_auto` so that the integrator has tracked the output.
-  [[nodiscard]] Status set_manual(S u_manual) noexcept {
-    if (!is_finite(u_manual))
-      return make_error(ErrorCode::non_finite, "Pid: manual output = ", u_manual, " must be finite");
-    manual_u_ = u_manual;
-    mode_ = ControlMode::manual;
-    return {};
-  }
+  [[nodiscard]] Status set_manual(S u_manual) noexcept { return manual_.set(u_manual, "Pid"); }
   /// Back to automatic; bumpless after manual steps.
-  void set_auto() noexcept { mode_ = ControlMode::automatic; }
-  [[nodiscard]] ControlMode mode() const noexcept { return mode_; }
+  void set_auto() noexcept { manual_.mode = ControlMode::automatic; }
+  [[nodiscard]] ControlMode mode() const noexcept { return manual_.mode; }
 
   /// From rest (all past signals zero), automatic mode, with integrator and output at u0
   /// (the thesis's u0; 0 by default).
@@ -295,8 +306,7 @@ class Pid {
     st_ = State{};
     st_.integral = is_finite(u0) ? u0 : S(0);
     limiter_.reset(st_.integral);
-    mode_ = ControlMode::automatic;
-    manual_u_ = S(0);
+    manual_ = {};
     law_faults_ = Fault::none;
   }
 
@@ -339,8 +349,7 @@ class Pid {
   detail::PidCoeffs<S> k_;
   OutputLimiter<S> limiter_;
   State st_{};
-  S manual_u_ = S(0);
-  ControlMode mode_ = ControlMode::automatic;
+  ManualMode<S> manual_{};
   Fault law_faults_ = Fault::none;
 };
 

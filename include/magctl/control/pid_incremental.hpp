@@ -87,7 +87,7 @@ class IncrementalPid {
     const S v = st_.u_prev + k0_ * e + k1_ * st_.e1 + k2_ * st_.e2 + (feedforward - st_.ff_prev);
     const bool valid = is_finite(v);  // NaN/inf in any input, or an overflow, reaches v
     law_faults_ = valid ? Fault::none : Fault::non_finite_input;
-    const S u = limiter.apply(mode_ == ControlMode::manual ? manual_u_ : v);  // non-finite v: held
+    const S u = limiter.apply(manual_.manual() ? manual_.output : v);  // non-finite v: held
     if (valid) {
       st_ = State{u, e, st_.e1, feedforward};
     } else {
@@ -99,7 +99,7 @@ class IncrementalPid {
   /// u(k−1) + Δu(k) that `step` would limit now (the manual value in manual mode; NaN for
   /// non-finite inputs). Changes nothing.
   [[nodiscard]] S propose(S r, S y, S feedforward = S(0)) const noexcept {
-    if (mode_ == ControlMode::manual) return manual_u_;
+    if (manual_.manual()) return manual_.output;
     const S v = st_.u_prev + k0_ * (r - y) + k1_ * st_.e1 + k2_ * st_.e2 + (feedforward - st_.ff_prev);
     return is_finite(v) ? v : std::numeric_limits<S>::quiet_NaN();
   }
@@ -115,23 +115,16 @@ class IncrementalPid {
     return {};
   }
 
-  [[nodiscard]] Status set_manual(S u_manual) noexcept {
-    if (!is_finite(u_manual))
-      return make_error(ErrorCode::non_finite, "IncrementalPid: manual output = ", u_manual, " must be finite");
-    manual_u_ = u_manual;
-    mode_ = ControlMode::manual;
-    return {};
-  }
-  void set_auto() noexcept { mode_ = ControlMode::automatic; }
-  [[nodiscard]] ControlMode mode() const noexcept { return mode_; }
+  [[nodiscard]] Status set_manual(S u_manual) noexcept { return manual_.set(u_manual, "IncrementalPid"); }
+  void set_auto() noexcept { manual_.mode = ControlMode::automatic; }
+  [[nodiscard]] ControlMode mode() const noexcept { return manual_.mode; }
 
   /// From rest (past errors zero), automatic mode, output u0.
   void reset(S u0 = S(0)) noexcept {
     limiter_.reset(u0);
     st_ = State{};
     st_.u_prev = limiter_.output();
-    mode_ = ControlMode::automatic;
-    manual_u_ = S(0);
+    manual_ = {};
     law_faults_ = Fault::none;
   }
 
@@ -172,8 +165,7 @@ class IncrementalPid {
   OutputLimiter<S> limiter_;
   S k0_ = 0, k1_ = 0, k2_ = 0;
   State st_{};
-  S manual_u_ = S(0);
-  ControlMode mode_ = ControlMode::automatic;
+  ManualMode<S> manual_{};
   Fault law_faults_ = Fault::none;
 };
 

@@ -66,6 +66,17 @@ struct SlidingModeParams {
   SwitchingP switching{};             ///< the policy's parameters (K, φ for the fixed gain)
 };
 
+namespace detail {
+/// A part's sample time must equal the model's: `who: what = T differs from the model's …`.
+template <Scalar S>
+[[nodiscard]] Status same_sample_time(std::string_view who, std::string_view what, S given, S model) noexcept {
+  if (given != model)
+    return make_error(ErrorCode::invalid_argument, who, ": ", what, " = ", given, " differs from the model's sample_time = ",
+                      model);
+  return {};
+}
+}  // namespace detail
+
 template <class R, class S, int N>
 concept ReachingTerm = requires(typename R::template term<S, N> t, const typename R::template term<S, N>::Params& p,
                                 const LawContext<S, N>& ctx, const EquivalentControl<S, N>& eq,
@@ -120,9 +131,7 @@ class BasicSlidingModeLaw {
   using Params = SlidingModeParams<S, typename Term::Params>;
 
   [[nodiscard]] static Result<BasicSlidingModeLaw> make(const Model& model, const Params& p) noexcept {
-    if (p.surface.sample_time != model.sample_time())
-      return make_error(ErrorCode::invalid_argument, law_name(), ": surface.sample_time = ", p.surface.sample_time,
-                        " differs from the model's sample_time = ", model.sample_time());
+    MAGCTL_TRY(detail::same_sample_time(law_name(), "surface.sample_time", p.surface.sample_time, model.sample_time()));
     auto surface = Surface::make(p.surface);
     if (!surface) return surface.error();
     MAGCTL_TRY(Term::check(p.switching, model.sample_time(), law_name()));

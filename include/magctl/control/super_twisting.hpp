@@ -133,9 +133,7 @@ struct SuperTwistingReaching {
     static constexpr bool stateless = false;
 
     [[nodiscard]] static Status check(const Params& p, S sample_time, std::string_view who) noexcept {
-      if (p.sample_time != sample_time)
-        return make_error(ErrorCode::invalid_argument, who, ": switching.sample_time = ", p.sample_time,
-                          " differs from the model's sample_time = ", sample_time);
+      MAGCTL_TRY(detail::same_sample_time(who, "switching.sample_time", p.sample_time, sample_time));
       return SuperTwisting<S>::check(p, who);
     }
     [[nodiscard]] static term from_checked(const Params& p, const DiscreteStateSpace<S, N, 1, 1>& /*model*/,
