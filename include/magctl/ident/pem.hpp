@@ -75,8 +75,14 @@
 ///
 /// Double precision inside (NLopt works in double, and V's differences near the optimum are
 /// ~1e−10 relative); float data are converted and the result is returned in S.
-/// Complexity per cost+gradient evaluation O(N (p + na + nb + nc + nd + nf)); memory
-/// O(N p) for the Jacobian. Offline code: allocates; never throws; the only NLopt header.
+/// Complexity per cost+gradient evaluation O(N (p + na + nb + nc + nd + nf)); memory O(N)
+/// signals (J is folded into the least-squares core 512 rows at a time, never stored whole).
+/// Offline code: allocates; never throws; the only NLopt header.
+///
+/// Parts (ident/detail/): `pem_problem.hpp` — V(θ), its gradient and the linearisation;
+/// `pem_initial.hpp` — the initial estimate; `pem_nlopt.hpp` — the whitened objective and
+/// NLopt's stop codes. The types are in ident/pem_types.hpp. All are templates: including
+/// this header compiles none of the fit until `fit_pem` is called.
 ///
 /// Errors (nothing is returned half-made): invalid orders or options → `invalid_argument`;
 /// u, y lengths differ → `size_mismatch`; fewer than d + lag + 4p + 10 samples →
