@@ -13,14 +13,13 @@
 /// Refused, with an `Error{parse_error}` whose message starts "FILE:LINE:COLUMN:": an empty
 /// file or a file without a header, empty or duplicate column names, rows with too few or too
 /// many fields, empty fields, anything that is not a number, and numbers outside the range of
-/// double. `std::from_chars` accepts "inf" and "nan": they are refused after parsing
-/// (DESIGN.md, "Measuring on these machines").
+/// double. `std::from_chars` accepts "inf" and "nan": they are refused after parsing.
 ///
 /// Lines and columns count from 1; a column is the byte position in its line where the
 /// offending field (after leading blanks) starts. Reading is O(file size); the whole file is
 /// held in memory once, then the columns as std::vector<double>.
 ///
-/// This lives in examples/, not include/: text I/O is not part of the library (DESIGN.md).
+/// This lives in examples/, not include/: text I/O is not part of the per-sample library.
 
 #include <charconv>
 #include <cmath>

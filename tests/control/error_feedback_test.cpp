@@ -26,7 +26,7 @@ static_assert(!ErrorFeedbackLaw<OutputLimiter<double>>);
 
 namespace {
 
-// ---- The thesis's plant (SEED-NOTES errata 1, 2): discrete, 4 kHz, num/den corrected ----
+// ---- The thesis's plant (docs/thesis.md, corrections 1, 2): discrete, 4 kHz, num/den corrected ----
 constexpr double fs = 4000, ts = 1 / fs, f_ref = 50, amplitude = 30;  // Hz, s, Hz, µm
 const std::vector<double> f_poly = {1, -1.2872, 0.29768};
 const std::vector<double> b_poly = {7.56088, -7.5816, 0.2708};
@@ -361,7 +361,7 @@ TEMPLATE_TEST_CASE("Closed loop on the thesis's model, no delay: erratum 10's nu
   using S = TestType;
   struct Case {
     Pid3 gains;
-    double published;  // µm, SEED-NOTES erratum 10
+    double published;  // µm, docs/thesis.md, correction 10
   };
   // Kp = 0.45, Kd = 1e−5 (the experiment) and Kp = 20, Kd = 1e−4 (thesis Fig. 4.10).
   for (const Case& c : {Case{{0.45, 0, 1e-5}, 5.03}, Case{{20, 0, 1e-4}, 0.135}}) {
@@ -392,7 +392,7 @@ TEST_CASE("Erratum 10: the largest stable proportional gain with dead time", "[c
   };
   const double k1 = largest_stable_kp(1), k3 = largest_stable_kp(3), k4 = largest_stable_kp(4);
   CAPTURE(k1, k3, k4);
-  // Computed here: 0.168, 0.117 and 0.110 (SEED-NOTES rounds the last to 0.10).
+  // Computed here: 0.168, 0.117 and 0.110 (docs/thesis.md rounds the last to 0.10).
   CHECK(k1 == Approx(0.17).margin(0.005));
   CHECK(k3 == Approx(0.12).margin(0.005));
   CHECK(k4 == Approx(0.10).margin(0.01));

@@ -2,6 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <complex>
+#include <cstddef>
+#include <random>
+#include <span>
 #include <vector>
 
 #include "magctl/model/polynomial.hpp"
@@ -23,7 +27,7 @@ TEMPLATE_TEST_CASE("Polynomial roots are those of z^n P(1/z)", "[model][polynomi
   CHECK(p->sum() == Approx(1 - 1.1 + 0.18));
 }
 
-TEST_CASE("The thesis's denominator has poles 0.985 and 0.302 (SEED-NOTES erratum 1)", "[model][polynomial]") {
+TEST_CASE("The thesis's denominator has poles 0.985 and 0.302 (docs/thesis.md, correction 1)", "[model][polynomial]") {
   auto den = Polynomial<double>::make({1.0, -1.2872, 0.29768}).value();
   auto r = den.roots();
   std::vector<double> re = {r[0].real(), r[1].real()};
@@ -128,4 +132,98 @@ TEMPLATE_TEST_CASE("differencing(d) is (1 - q^-1)^d", "[model][polynomial]", flo
   CHECK(differencing<S>(-1).error().code == ErrorCode::invalid_argument);
   CHECK(differencing<S, 4>(3).ok());
   CHECK(differencing<S, 4>(4).error().code == ErrorCode::invalid_argument);
+}
+
+namespace {
+
+using RootList = std::vector<std::complex<long double>>;
+
+/// Coefficients of Π (1 − rᵢ q⁻¹), expanded in long double (imaginary parts cancel in pairs).
+template <class S>
+Polynomial<S> from_roots(const RootList& roots) {
+  std::vector<std::complex<long double>> c(1, 1.0L);
+  for (const auto& r : roots) {
+    c.push_back(0.0L);
+    for (std::size_t k = c.size() - 1; k >= 1; --k) c[k] -= r * c[k - 1];
+  }
+  std::vector<S> a;
+  for (const auto& x : c) a.push_back(static_cast<S>(x.real()));
+  return Polynomial<S>::make(std::span<const S>(a)).value();
+}
+
+/// Largest distance from a computed root to its nearest unused expected root.
+template <class Roots>
+double match_error(const Roots& got, RootList expected) {
+  double worst = 0;
+  for (Index i = 0; i < got.size(); ++i) {
+    const std::complex<long double> g(got[i].real(), got[i].imag());
+    auto it = std::min_element(expected.begin(), expected.end(),
+                               [&](const auto& a, const auto& b) { return std::abs(a - g) < std::abs(b - g); });
+    worst = std::max(worst, double(std::abs(*it - g)));
+    expected.erase(it);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("roots() finds the roots a polynomial was built from", "[model][polynomial]", float, double) {
+  using S = TestType;
+  const double tol = std::is_same_v<S, float> ? 2e-3 : 1e-9;
+  // Order 7: real and complex, with a root at 0.
+  RootList r7 = {0.9L, -0.4L, 0.0L, std::polar(0.8L, 0.5L), std::polar(0.8L, -0.5L),
+                 std::polar(1.3L, 2.0L), std::polar(1.3L, -2.0L)};
+  auto p7 = from_roots<S>(r7);
+  REQUIRE(p7.roots().size() == 7);
+  CHECK(match_error(p7.roots(), r7) < tol);
+  // z³ − 1 (the companion matrix is a cyclic permutation: the QR iteration needs its
+  // exceptional shift) and z⁶ − 1: roots of unity.
+  for (int n : {3, 6}) {
+    std::vector<S> c(static_cast<std::size_t>(n) + 1, S(0));
+    c[0] = S(1);
+    c[static_cast<std::size_t>(n)] = S(-1);
+    RootList unity;
+    for (int k = 0; k < n; ++k) unity.push_back(std::polar(1.0L, 2 * 3.14159265358979323846L * k / n));
+    const auto p = Polynomial<S>::make(std::span<const S>(c)).value();
+    CHECK(match_error(p.roots(), unity) < tol);
+  }
+  // Order 23, the default capacity: 11 well-separated complex pairs and one real root.
+  RootList r23 = {-0.7L};
+  for (int k = 0; k < 11; ++k) {
+    const auto z = std::polar(0.5L + 0.045L * k, 0.3L + 0.25L * k);
+    r23.push_back(z);
+    r23.push_back(std::conj(z));
+  }
+  if constexpr (std::is_same_v<S, double>) {  // float coefficients move these roots by ~1e-2
+    auto p23 = from_roots<S>(r23);
+    REQUIRE(p23.roots().size() == 23);
+    CHECK(match_error(p23.roots(), r23) < 1e-8);
+  }
+  // A leading zero lowers the degree: 0·1 + 1·q⁻¹ − 0.5 q⁻² has the one root 0.5.
+  const auto lead0 = Polynomial<S>::make({S(0), S(1), S(-0.5)}).value();
+  REQUIRE(lead0.roots().size() == 1);
+  CHECK(double(lead0.roots()[0].real()) == Approx(0.5));
+}
+
+TEMPLATE_TEST_CASE("is_stable (Schur-Cohn) agrees with the roots (QR iteration)", "[model][polynomial]", float, double) {
+  using S = TestType;
+  // Two independent methods on random polynomials of orders 1 … 10 with coefficients in
+  // [−1.5, 1.5]; cases whose largest root is within 1e−3 of the circle are left out.
+  std::mt19937 gen(2002);
+  std::uniform_real_distribution<double> coef(-1.5, 1.5);
+  int compared = 0, stable = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    std::vector<S> c{S(1)};
+    for (int k = 0; k <= trial % 10; ++k) c.push_back(S(coef(gen)));
+    const auto p = Polynomial<S>::make(std::span<const S>(c)).value();
+    const double rho = double(p.spectral_radius());
+    if (std::abs(rho - 1) < 1e-3) continue;
+    ++compared;
+    stable += rho < 1;
+    INFO("trial " << trial << ", spectral radius " << rho);
+    CHECK(p.is_stable() == (rho < 1));
+    if (std::abs(rho - 0.9) >= 1e-3) CHECK(p.is_stable(S(0.1)) == (rho < 0.9));
+  }
+  CHECK(compared > 450);
+  CHECK(stable > 50);  // both outcomes are exercised
 }

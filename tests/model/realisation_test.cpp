@@ -78,7 +78,7 @@ TEMPLATE_TEST_CASE("Controllable form of the thesis's model gives C = [2.1508 -1
   // c_i = b_i − b0 f_i, written out: −7.5816 + 7.56088·1.2872 and 0.2708 − 7.56088·0.29768.
   CHECK(sys.C()(0, 0) == Approx(-7.5816 + 7.56088 * 1.2872).epsilon(1e-6));
   CHECK(sys.C()(0, 1) == Approx(0.2708 - 7.56088 * 0.29768).epsilon(1e-6));
-  // ... which rounds to the values SEED-NOTES erratum 2 derives,
+  // ... which rounds to the values docs/thesis.md, correction 2 derives,
   CHECK(sys.C()(0, 0) == Approx(2.1508).margin(5e-5));
   CHECK(sys.C()(0, 1) == Approx(-1.9799).margin(5e-5));
   CHECK(sys.D()(0, 0) == Approx(7.5609).margin(5e-5));

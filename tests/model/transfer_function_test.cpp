@@ -194,7 +194,7 @@ TEMPLATE_TEST_CASE("Frequency response outside [0, fs/2] is NaN, not an exceptio
   CHECK(tf.frequency_response(S(50), S(100)).real() == Approx(1 / 1.5).epsilon(tol<S>()));
 }
 
-TEMPLATE_TEST_CASE("The thesis's model read as discrete time (SEED-NOTES erratum 1)", "[model][tf][thesis]", float,
+TEMPLATE_TEST_CASE("The thesis's model read as discrete time (docs/thesis.md, correction 1)", "[model][tf][thesis]", float,
                    double) {
   using S = TestType;
   const auto b = poly<S>({S(7.56088), S(-7.5816), S(0.2708)});
@@ -222,7 +222,7 @@ TEMPLATE_TEST_CASE("The thesis's model read as discrete time (SEED-NOTES erratum
   CHECK(double(std::abs(g_3)) == Approx(double(std::abs(g))).epsilon(1e-5));
   CHECK(double(std::arg(g_3) - std::arg(g)) * deg == Approx(-3 * theta * deg).margin(1e-3));
   CHECK(-3 * theta * deg == Approx(-13.5));
-  // At Nyquist q⁻¹ = −1: B(−1)/F(−1) = 15.41328 / 2.58488 ≈ 5.96 µm/V (SEED-NOTES erratum 10's 6.0).
+  // At Nyquist q⁻¹ = −1: B(−1)/F(−1) = 15.41328 / 2.58488 ≈ 5.96 µm/V (docs/thesis.md, correction 10's 6.0).
   const double nyq = (7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768);
   CHECK(double(g0.magnitude(S(fs / 2), S(fs))) == Approx(nyq).epsilon(1e-5));
   CHECK(nyq == Approx(6.0).margin(0.05));

@@ -4,7 +4,7 @@
 // Oracles: characteristic polynomials by Faddeev–LeVerrier and eigenvalues by Eigen's
 // EigenSolver, both in double on the returned gain; the requested roots multiplied out in
 // complex arithmetic; for 2 states, the gain by coefficient matching (the thesis's own method,
-// solved here by Cramer's rule); the thesis's printed numbers and SEED-NOTES erratum 4.
+// solved here by Cramer's rule); the thesis's printed numbers and docs/thesis.md, correction 4.
 
 #include <array>
 #include <cmath>
@@ -23,7 +23,7 @@ using cd = std::complex<double>;
 
 namespace {
 
-// ---- the thesis's plant (SEED-NOTES errata 1–3): den [1 −1.2872 0.29768], num [7.56088 −7.5816 0.2708]
+// ---- the thesis's plant (docs/thesis.md, corrections 1–3): den [1 −1.2872 0.29768], num [7.56088 −7.5816 0.2708]
 constexpr double a1 = -1.2872, a2 = 0.29768;
 constexpr double n0 = 7.56088, n1 = -7.5816, n2 = 0.2708;
 constexpr double thesis_T = 1.0 / 4000.0;
@@ -294,7 +294,7 @@ TEMPLATE_TEST_CASE("The thesis's continuous observer design (sec. 4.3, erratum 4
   const double tol = 10 * kappa * std::numeric_limits<S>::epsilon();
   CHECK(std::abs(double((*H)(0)) - hm[0]) <= tol * std::abs(hm[0]));
   CHECK(std::abs(double((*H)(1)) - hm[1]) <= tol * std::abs(hm[1]));
-  // SEED-NOTES erratum 4: Ackermann gives H = [359.43; 386.38] ...
+  // docs/thesis.md, correction 4: Ackermann gives H = [359.43; 386.38] ...
   CHECK(double((*H)(0)) == Approx(359.43).margin(0.005));
   CHECK(double((*H)(1)) == Approx(386.38).margin(0.005));
   // ... within 0.2 % of the printed gains read in the corrected order [h1; h2] = [359.86; 386.86].

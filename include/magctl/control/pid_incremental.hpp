@@ -8,7 +8,7 @@
 ///
 /// Source: thesis eq. 4.1 discretised as in its program msmc.c (`K0 = Kp + Ki/FSAMP/2 +
 /// Kd*FSAMP`, ...): the Ki T/2 terms are the trapezoidal rule for the integral, Kd/T the
-/// backward difference for the derivative (SEED-NOTES "Controllers"); Åström & Wittenmark,
+/// backward difference for the derivative (the thesis's §4.2; docs/thesis.md); Åström & Wittenmark,
 /// *Computer-Controlled Systems* (1997), ch. 8 (velocity algorithms). While the output is not
 /// limited, u(k) equals the positional `Pid` with IntegralRule::trapezoidal, Tf = 0, b = c = 1
 /// (its difference u(k) − u(k−1) is exactly Δu(k) above).

@@ -21,10 +21,11 @@
 ///
 /// The rank report's tolerance is Eigen/LAPACK's default, max(rows, cols)·ε·σ_max unless given;
 /// the condition number is σ_max/σ_min over min(rows, cols) singular values (∞ when σ_min = 0).
-/// Everything here is O(N³), noexcept and heap-free for fixed sizes (Eigen's fixed-size
-/// EigenSolver, JacobiSVD, FullPivLU and PartialPivLU).
+/// Everything here is O(N³), noexcept and heap-free for fixed sizes (the eigenvalue kernel of
+/// model/detail/eigenvalues.hpp; Eigen's fixed-size JacobiSVD, FullPivLU and PartialPivLU).
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <complex>
 #include <limits>
@@ -32,13 +33,13 @@
 #include <type_traits>
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/eigenvalues.hpp"
 #include "magctl/model/state_space.hpp"
 
 namespace magctl {
@@ -105,13 +106,20 @@ template <class Derived>
   return r;
 }
 
-/// Eigenvalues of A: the poles of a state-space model (z-plane or s-plane).
+/// Eigenvalues of A: the poles of a state-space model (z-plane or s-plane), by balancing,
+/// Hessenberg reduction and the Francis QR iteration (model/detail/eigenvalues.hpp). A
+/// complex pair is two consecutive entries; NaN entries if the iteration failed.
 template <class Sys>
   requires requires(const Sys& s) { s.A(); typename Sys::scalar_type; }
 [[nodiscard]] Eigen::Matrix<std::complex<typename Sys::scalar_type>, Sys::states, 1> poles(const Sys& sys) noexcept {
   using S = typename Sys::scalar_type;
-  const Eigen::EigenSolver<Mat<S, Sys::states, Sys::states>> es(sys.A(), /*computeEigenvectors=*/false);
-  return es.eigenvalues();
+  constexpr int N = Sys::states;
+  Mat<S, N, N> a = sys.A();
+  std::array<S, N> re{}, im{};
+  (void)detail::real_eigenvalues(a.data(), N, /*is_hessenberg=*/false, re.data(), im.data());
+  Eigen::Matrix<std::complex<S>, N, 1> p;
+  for (int i = 0; i < N; ++i) p[i] = std::complex<S>(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
+  return p;
 }
 
 /// Every pole strictly inside the circle |z| < 1 − margin.

@@ -45,6 +45,7 @@
 /// ZOH inverse is heap-free for fixed sizes; all functions are O(N³) and never throw.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <complex>
 #include <limits>
@@ -52,13 +53,13 @@
 #include <type_traits>
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/eigenvalues.hpp"
 #include "magctl/model/state_space.hpp"
 
 namespace magctl {
@@ -163,11 +164,12 @@ template <Scalar S, int N, int M, int P>
   // matrix's real eigenvalue comes back with a tiny imaginary part only for defective pairs.
   const W real_tol = std::sqrt(std::numeric_limits<S>::epsilon());
   const W scale = std::max(W(1), Ad.cwiseAbs().maxCoeff());
-  const Eigen::EigenSolver<Mat<W, N, N>> es(Ad, /*computeEigenvectors=*/false);
-  if (es.info() != Eigen::Success)
+  Mat<W, N, N> work = Ad;
+  std::array<W, N> re{}, im{};
+  if (!detail::real_eigenvalues(work.data(), N, /*is_hessenberg=*/false, re.data(), im.data()))
     return make_error(ErrorCode::not_converged, "continuous_from_zoh: eigenvalues of A_d did not converge");
   for (Index i = 0; i < N; ++i) {
-    const std::complex<W> z = es.eigenvalues()[i];
+    const std::complex<W> z(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
     if (std::abs(z) <= real_tol * scale)
       return make_error(ErrorCode::invalid_argument, "continuous_from_zoh: A_d has an eigenvalue at z = 0 (|z| = ",
                         static_cast<double>(std::abs(z)), "): log(A_d) does not exist");

@@ -26,12 +26,12 @@
 #include <span>
 
 #include <Eigen/Core>
-#include <Eigen/Eigenvalues>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/spectral.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/eigenvalues.hpp"
 
 namespace magctl {
 
@@ -106,20 +106,23 @@ class Polynomial {
   /// P(1) = Σ pᵢ, the static gain of the polynomial.
   [[nodiscard]] S sum() const noexcept { return c_.sum(); }
 
-  /// Roots of zⁿ P(z⁻¹) with n = order(), from the eigenvalues of the companion matrix.
-  /// A zero leading coefficient lowers the degree: those roots are at infinity and omitted.
+  /// Roots of zⁿ P(z⁻¹) with n = order(), from the eigenvalues of the companion matrix
+  /// (balanced, then the Francis QR iteration: model/detail/eigenvalues.hpp). A zero leading
+  /// coefficient lowers the degree: those roots are at infinity and omitted. A complex pair is
+  /// two consecutive entries; NaN entries if the iteration failed (never seen for finite P).
   [[nodiscard]] Roots roots() const noexcept {
     Index lead = 0;
     while (lead < c_.size() && c_[lead] == S(0)) ++lead;
     const Index n = c_.size() - 1 - lead;
     Roots r(n > 0 ? n : 0);
     if (n <= 0) return r;
-    using Companion = MatMax<S, (MaxCoeffs > 1 ? MaxCoeffs - 1 : 1), (MaxCoeffs > 1 ? MaxCoeffs - 1 : 1)>;
-    Companion m = Companion::Zero(n, n);
+    constexpr int Max = MaxCoeffs > 1 ? MaxCoeffs - 1 : 1;
+    MatMax<S, Max, Max> m = MatMax<S, Max, Max>::Zero(n, n);
     for (Index j = 0; j < n; ++j) m(0, j) = -c_[lead + 1 + j] / c_[lead];
     for (Index i = 1; i < n; ++i) m(i, i - 1) = S(1);
-    Eigen::EigenSolver<Companion> es(m, /*computeEigenvectors=*/false);
-    r = es.eigenvalues();
+    std::array<S, Max> re{}, im{};
+    (void)detail::real_eigenvalues(m.data(), n, /*is_hessenberg=*/true, re.data(), im.data());
+    for (Index i = 0; i < n; ++i) r[i] = std::complex<S>(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
     return r;
   }
 

@@ -8,7 +8,7 @@
 /// is biproper: D = b0 and the strictly proper remainder has numerator coefficients
 /// cᵢ = bᵢ − b0 fᵢ (i = 1..N). Source: Franklin, Powell & Workman, *Digital Control of Dynamic
 /// Systems*, §4.3 (canonical forms); Kailath, *Linear Systems*, §2.1. The thesis's eq. 3.10 is
-/// the controllable form of its model (SEED-NOTES errata 2, 3, 9).
+/// the controllable form of its model (docs/thesis.md, corrections 2, 3, 9).
 ///
 /// Controllable canonical form (companion matrix with F in its first row):
 ///

@@ -12,7 +12,7 @@
 ///     G(e^{jωT}) = B(e^{−jωT}) e^{−jωT·nk} / F(e^{−jωT})
 ///
 /// Source: Ljung, *System Identification*, 2nd ed., §4.2 (eq. 4.37); the thesis's model
-/// (Mou 2002, §3.3, PROC ARIMA `3$ (1)/(1,2)`) read as discrete time (SEED-NOTES errata 1, 2, 9).
+/// (Mou 2002, §3.3, PROC ARIMA `3$ (1)/(1,2)`) read as discrete time (docs/thesis.md, corrections 1, 2, 9).
 ///
 /// | symbol | size / range                 | meaning                                       |
 /// |--------|------------------------------|-----------------------------------------------|

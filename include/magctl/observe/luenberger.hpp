@@ -21,7 +21,7 @@
 ///
 /// The thesis's observer (eq. 4.3) writes the innovation as y − C x̂, dropping D u; with the
 /// thesis's model (D = 7.56) that makes the estimate follow the input instead of the state
-/// (SEED-NOTES erratum 5). Here the innovation is always y − C x̂ − D u.
+/// (docs/thesis.md, correction 5). Here the innovation is always y − C x̂ − D u.
 ///
 /// Sources: Franklin, Powell & Workman, *Digital Control of Dynamic Systems* (3rd ed.), §8.2
 /// (prediction and current estimators); Ogata, *Discrete-Time Control Systems* (2nd ed.),

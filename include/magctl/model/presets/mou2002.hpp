@@ -2,7 +2,7 @@
 /// \file model/presets/mou2002.hpp
 /// The models and rig constants of G. Mou, *Modeling and Control of a Magnetostrictive System
 /// for High Precision Actuation at a Particular Frequency*, M.S. thesis, NCSU, 2002 —
-/// as printed where that matters, and corrected per /work/shared/SEED-NOTES.md ("errata").
+/// as printed where that matters, and corrected as docs/thesis.md explains ("corrections").
 ///
 /// Units: input u in volts (amplifier command), output y in µm, time in seconds.
 ///
@@ -21,7 +21,7 @@
 /// Every function returns an already validated object (the constants are finite and T > 0,
 /// so the factories cannot fail); all are noexcept and heap-free.
 ///
-/// Errata (numbers as in SEED-NOTES.md), each where it bites:
+/// Corrections (numbers as in docs/thesis.md), each where it bites:
 ///  1. The SAS PROC ARIMA model is in the backshift operator: discrete time. The thesis reads
 ///     eq. 3.10 as ẋ = Ax + Bu and calls it unstable; as a discrete model A's eigenvalues are
 ///     0.985 and 0.302 (stable), DC gain 23.9 µm/V, at 50 Hz and T = 1/4000 s ≈ 11.1 µm/V
