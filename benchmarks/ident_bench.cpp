@@ -2,7 +2,7 @@
 //
 //   streaming QR update (ns/sample)   vs  one-pass normal-equation accumulation (ΦᵀΦ, Φᵀy)
 //   batch fit_arx of 10⁵ / 10⁶ rows   vs  Eigen BDCSVD (and HouseholderQR) of the same regressor
-//   RLS update, Potter form (ns/sample) vs conventional covariance-form RLS
+//   RLS update, both forms, double and float (ns/sample) vs textbook covariance-form RLS
 //
 // Every figure has its baseline in the same run (timings on shared VMs are noisy). Build with
 // the "bench" preset (-O3 -DNDEBUG -march=x86-64-v3) and run
@@ -176,17 +176,30 @@ void BM_EigenHouseholderQr(benchmark::State& state) {
 }
 BENCHMARK(BM_EigenHouseholderQr)->Arg(100'000)->Arg(1'000'000)->Unit(benchmark::kMillisecond);
 
+template <class S>
+const std::vector<S>& stream_signal(bool output) {
+  static const std::vector<S> u(stream_record().u.begin(), stream_record().u.end());
+  static const std::vector<S> y(stream_record().y.begin(), stream_record().y.end());
+  return output ? y : u;
+}
+
+/// RLS in the scalar S and form Form (ident/rls.hpp), λ = 0.999, δ = 100, trace bound at the
+/// initial trace, on the ARX(2, 3, 3) + intercept regressors of the record. The estimator is
+/// made once and lives across iterations; each a-priori error goes through DoNotOptimize.
+template <class S, class Form>
 void BM_RlsUpdate(benchmark::State& state) {
-  const Record& r = stream_record();
-  auto rls = magctl::ident::RecursiveLeastSquares<double, 6>::make({0.999, 100.0, 1.0}).value();
-  double y1 = 0, y2 = 0, u1 = 0, u2 = 0, u3 = 0, u4 = 0, u5 = 0;
+  using Rls = magctl::ident::RecursiveLeastSquares<S, 6, Form>;
+  const std::vector<S>& ur = stream_signal<S>(false);
+  const std::vector<S>& yr = stream_signal<S>(true);
+  auto rls = Rls::make({S(0.999), S(100), S(1)}).value();
+  S y1 = 0, y2 = 0, u1 = 0, u2 = 0, u3 = 0, u4 = 0, u5 = 0;
   std::size_t pos = 0;
   for (auto _ : state) {
-    const double* u = r.u.data() + pos;
-    const double* y = r.y.data() + pos;
+    const S* u = ur.data() + pos;
+    const S* y = yr.data() + pos;
     for (std::size_t i = 0; i < chunk; ++i) {
-      Vec6 phi;
-      phi << -y1, -y2, u3, u4, u5, 1.0;
+      typename Rls::Vector phi;
+      phi << -y1, -y2, u3, u4, u5, S(1);
       benchmark::DoNotOptimize(rls.update(phi, y[i]));
       y2 = y1;
       y1 = y[i];
@@ -198,34 +211,42 @@ void BM_RlsUpdate(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(rls.theta().data());
     benchmark::ClobberMemory();
-    pos = (pos + chunk) % r.u.size();
+    pos = (pos + chunk) % ur.size();
   }
   per_sample_counters(state);
   state.counters["object_bytes"] = static_cast<double>(sizeof(rls));
 }
-BENCHMARK(BM_RlsUpdate);
+BENCHMARK_TEMPLATE(BM_RlsUpdate, double, magctl::ident::CovarianceForm);   // the default for double
+BENCHMARK_TEMPLATE(BM_RlsUpdate, double, magctl::ident::SquareRootForm);
+BENCHMARK_TEMPLATE(BM_RlsUpdate, float, magctl::ident::SquareRootForm);    // the default for float
+BENCHMARK_TEMPLATE(BM_RlsUpdate, float, magctl::ident::CovarianceForm);
 
-/// Baseline: textbook covariance-form RLS, P ← (P − g gᵀ/α)/λ with g = Pφ (no symmetry or
-/// definiteness guard) — what the square-root form is paid for against.
+/// Baseline: textbook covariance-form RLS, P ← (P − g gᵀ/α)/λ with g = Pφ (no symmetry,
+/// definiteness, finiteness or wind-up guard), its state local to the loop — what the
+/// library's forms are measured against.
+template <class S>
 void BM_RlsConventionalBaseline(benchmark::State& state) {
-  const Record& r = stream_record();
-  const double lambda = 0.999;
-  Mat6 p = Mat6::Identity() * 100.0;
-  Vec6 theta = Vec6::Zero();
-  double y1 = 0, y2 = 0, u1 = 0, u2 = 0, u3 = 0, u4 = 0, u5 = 0;
+  using V = Eigen::Matrix<S, 6, 1>;
+  using M = Eigen::Matrix<S, 6, 6>;
+  const std::vector<S>& ur = stream_signal<S>(false);
+  const std::vector<S>& yr = stream_signal<S>(true);
+  const S lambda = S(0.999);
+  M p = M::Identity() * S(100);
+  V theta = V::Zero();
+  S y1 = 0, y2 = 0, u1 = 0, u2 = 0, u3 = 0, u4 = 0, u5 = 0;
   std::size_t pos = 0;
   for (auto _ : state) {
-    const double* u = r.u.data() + pos;
-    const double* y = r.y.data() + pos;
+    const S* u = ur.data() + pos;
+    const S* y = yr.data() + pos;
     for (std::size_t i = 0; i < chunk; ++i) {
-      Vec6 phi;
-      phi << -y1, -y2, u3, u4, u5, 1.0;
-      const Vec6 g = p * phi;
-      const double alpha = lambda + phi.dot(g);
-      const double e = y[i] - phi.dot(theta);
+      V phi;
+      phi << -y1, -y2, u3, u4, u5, S(1);
+      const V g = p * phi;
+      const S alpha = lambda + phi.dot(g);
+      const S e = y[i] - phi.dot(theta);
       theta.noalias() += g * (e / alpha);
       p.noalias() -= (g / alpha) * g.transpose();
-      p *= 1.0 / lambda;
+      p *= S(1) / lambda;
       y2 = y1;
       y1 = y[i];
       u5 = u4;
@@ -237,11 +258,12 @@ void BM_RlsConventionalBaseline(benchmark::State& state) {
     benchmark::DoNotOptimize(theta.data());
     benchmark::DoNotOptimize(p.data());
     benchmark::ClobberMemory();
-    pos = (pos + chunk) % r.u.size();
+    pos = (pos + chunk) % ur.size();
   }
   per_sample_counters(state);
 }
-BENCHMARK(BM_RlsConventionalBaseline);
+BENCHMARK_TEMPLATE(BM_RlsConventionalBaseline, double);
+BENCHMARK_TEMPLATE(BM_RlsConventionalBaseline, float);
 
 }  // namespace
 

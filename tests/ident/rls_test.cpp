@@ -1,7 +1,6 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
-#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <random>
@@ -14,62 +13,33 @@
 #include "magctl/core/concepts.hpp"
 #include "magctl/ident/arx.hpp"
 #include "magctl/ident/rls.hpp"
-
-// Counting allocator hooks (see streaming_arx_test.cpp); skipped under AddressSanitizer.
-#if defined(__SANITIZE_ADDRESS__)
-#define MAGCTL_TEST_COUNT_MALLOC 0
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define MAGCTL_TEST_COUNT_MALLOC 0
-#endif
-#endif
-#ifndef MAGCTL_TEST_COUNT_MALLOC
-#define MAGCTL_TEST_COUNT_MALLOC 1
-#endif
-
-#if MAGCTL_TEST_COUNT_MALLOC
-namespace {
-bool g_counting = false;
-long g_allocations = 0;
-}  // namespace
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* __libc_memalign(std::size_t, std::size_t);
-void* malloc(std::size_t n) {
-  if (g_counting) ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t s) {
-  if (g_counting) ++g_allocations;
-  return __libc_calloc(n, s);
-}
-void* realloc(void* p, std::size_t n) {
-  if (g_counting) ++g_allocations;
-  return __libc_realloc(p, n);
-}
-void* aligned_alloc(std::size_t a, std::size_t n) {
-  if (g_counting) ++g_allocations;
-  return __libc_memalign(a, n);
-}
-}
-#endif
+#include "support/check.hpp"
+#include "support/ident_allocations.hpp"
+#include "support/ident_signals.hpp"
 
 using namespace magctl;
 using namespace magctl::ident;
+using namespace magctl::test;
 
 static_assert(Estimator<RecursiveLeastSquares<double, 6>>);
 static_assert(Estimator<RecursiveLeastSquares<float, 1>>);
+static_assert(Estimator<RecursiveLeastSquares<double, 3, SquareRootForm>>);
+static_assert(Estimator<RecursiveLeastSquares<float, 3, CovarianceForm>>);
+static_assert(std::is_same_v<RecursiveLeastSquares<float, 2>::form_type, SquareRootForm>);
+static_assert(std::is_same_v<RecursiveLeastSquares<double, 2>::form_type, CovarianceForm>);
 
 namespace {
 
-bool contains(const Error& e, const std::string& text) { return std::string(e.what()).find(text) != std::string::npos; }
-
-template <class S>
-constexpr double tol(double for_double, double for_float) {
-  return std::is_same_v<S, double> ? for_double : for_float;
-}
+/// A scalar and a form: the cases the form-generic tests run over.
+template <class S, class F>
+struct Case {
+  using scalar = S;
+  using form = F;
+};
+using FloatDefault = Case<float, SquareRootForm>;
+using DoubleDefault = Case<double, CovarianceForm>;
+using DoubleSquareRoot = Case<double, SquareRootForm>;
+using FloatCovariance = Case<float, CovarianceForm>;
 
 /// A cheap source of FIR regressors: the last P samples of a white input.
 template <class S, int P>
@@ -85,8 +55,8 @@ struct WhiteRegressor {
   Vec<S, P> phi;
 };
 
-template <class S, int P>
-void check_spd(const RecursiveLeastSquares<S, P>& rls) {
+template <class S, int P, class F>
+void check_spd(const RecursiveLeastSquares<S, P, F>& rls) {
   using M = Mat<S, P, P>;
   const M p = rls.covariance();
   CHECK(is_finite(p));
@@ -111,18 +81,18 @@ TEMPLATE_TEST_CASE("RLS refuses invalid settings at construction", "[ident][rls]
     auto r = Rls::make({lambda, S(100), S(1)});
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::invalid_argument);
-    CHECK(contains(r.error(), "lambda"));
+    CHECK(mentions(r.error(), "lambda"));
   }
   for (S delta : {S(0), S(-1), nan, inf, std::numeric_limits<S>::max()}) {
     auto r = Rls::make({S(0.99), delta, S(1)});
     REQUIRE_FALSE(r.ok());
     CHECK(r.error().code == ErrorCode::invalid_argument);
-    CHECK(contains(r.error(), "delta"));
+    CHECK(mentions(r.error(), "delta"));
   }
   for (S limit : {S(0.5), S(0), nan}) {
     auto r = Rls::make({S(0.99), S(100), limit});
     REQUIRE_FALSE(r.ok());
-    CHECK(contains(r.error(), "trace_limit"));
+    CHECK(mentions(r.error(), "trace_limit"));
   }
   Vec<S, 3> bad_theta(S(0), nan, S(1));
   CHECK(Rls::make({}, bad_theta).error().code == ErrorCode::non_finite);
@@ -131,11 +101,12 @@ TEMPLATE_TEST_CASE("RLS refuses invalid settings at construction", "[ident][rls]
 }
 
 TEMPLATE_TEST_CASE("With lambda = 1 RLS is regularised least squares, and batch LS for large delta",
-                   "[ident][rls]", float, double) {
-  using S = TestType;
+                   "[ident][rls]", FloatDefault, DoubleDefault, DoubleSquareRoot) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
   constexpr int P = 4;
   const S delta = S(1e6);
-  auto rls = RecursiveLeastSquares<S, P>::make({S(1), delta, S(1)}).value();
+  auto rls = RecursiveLeastSquares<S, P, F>::make({S(1), delta, S(1)}).value();
   WhiteRegressor<S, P> reg(31);
   std::mt19937_64 gen(32);
   std::normal_distribution<double> noise(0.0, 0.1);
@@ -176,12 +147,14 @@ TEMPLATE_TEST_CASE("With lambda = 1 RLS is regularised least squares, and batch 
   check_spd(rls);
 }
 
-TEMPLATE_TEST_CASE("RLS with forgetting tracks a parameter jump at the rate lambda^m", "[ident][rls]", float, double) {
-  using S = TestType;
+TEMPLATE_TEST_CASE("RLS with forgetting tracks a parameter jump at the rate lambda^m", "[ident][rls]", FloatDefault,
+                   DoubleDefault, DoubleSquareRoot, FloatCovariance) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
   constexpr int P = 3;
   const S lambda = S(0.99);
-  auto rls = RecursiveLeastSquares<S, P>::make({lambda, S(100), S(1)}).value();
-  auto frozen = RecursiveLeastSquares<S, P>::make({S(1), S(100), S(1)}).value();
+  auto rls = RecursiveLeastSquares<S, P, F>::make({lambda, S(100), S(1)}).value();
+  auto frozen = RecursiveLeastSquares<S, P, F>::make({S(1), S(100), S(1)}).value();
   WhiteRegressor<S, P> reg(41);
   const Vec<S, P> before(S(1), S(-0.5), S(0.25));
   const Vec<S, P> after(S(0.2), S(0.6), S(-0.9));
@@ -211,19 +184,23 @@ TEMPLATE_TEST_CASE("RLS with forgetting tracks a parameter jump at the rate lamb
   check_spd(rls);
 }
 
-TEMPLATE_TEST_CASE("The covariance stays symmetric positive definite over 10^7 (double) / 10^6 (float) updates",
-                   "[ident][rls][long]", float, double) {
-  using S = TestType;
+TEMPLATE_TEST_CASE("The covariance stays symmetric positive definite over 10^7 updates", "[ident][rls][long]",
+                   FloatDefault, DoubleDefault, DoubleSquareRoot) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
   // ARX(2,3,3)+intercept regressors from a simulated plant, forgetting λ = 0.999, with a long
-  // unexcited stretch (u = 0, no noise) every 10⁵ samples to provoke covariance wind-up. The
-  // float run is 10⁶ updates to keep the test under 10 s at -O2. Under AddressSanitizer at -O1
-  // (≈ 2 µs per update) the double run is cut to 2·10⁶ to stay under 30 s; the regular build
-  // runs all 10⁷.
+  // unexcited stretch (u = 0, no noise) every 10⁵ samples to provoke covariance wind-up: in
+  // each stretch P shrinks along the one excited direction and grows to the trace bound in the
+  // others, κ(P) ≈ 10⁷ (the covariance form in float loses definiteness there, hence the
+  // square-root form is float's default). The default forms run 10⁷ updates, double's
+  // square-root form 10⁶ (its float twin covers the long run). Under AddressSanitizer at -O0
+  // every run is cut to 2·10⁶ updates to keep the suite's time; the regular build runs them all.
   constexpr int P = 6;
-  const std::int64_t n = std::is_same_v<S, double> ? (MAGCTL_TEST_COUNT_MALLOC ? 10'000'000 : 2'000'000) : 1'000'000;
+  constexpr bool full = MAGCTL_TEST_COUNT_MALLOC;
+  const std::int64_t n = std::is_same_v<TestType, DoubleSquareRoot> ? 1'000'000 : (full ? 10'000'000 : 2'000'000);
   const S lambda = S(0.999);
   const S delta = S(100);
-  auto rls = RecursiveLeastSquares<S, P>::make({lambda, delta, S(1)}).value();
+  auto rls = RecursiveLeastSquares<S, P, F>::make({lambda, delta, S(1)}).value();
   // A cheap white source (xorshift64, uniform with unit variance): 10⁷ normal draws would
   // dominate the run time under the sanitizers.
   std::uint64_t state = 0x9E3779B97F4A7C15ull;
@@ -262,12 +239,14 @@ TEMPLATE_TEST_CASE("The covariance stays symmetric positive definite over 10^7 (
   for (int i = 0; i < P; ++i) CHECK(std::abs(double(rls.theta()[i] - truth[i])) < 0.02);
 }
 
-TEMPLATE_TEST_CASE("The trace bound stops covariance wind-up without excitation", "[ident][rls]", float, double) {
-  using S = TestType;
+TEMPLATE_TEST_CASE("The trace bound stops covariance wind-up without excitation", "[ident][rls]", FloatDefault,
+                   DoubleDefault, DoubleSquareRoot, FloatCovariance) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
   constexpr int P = 2;
   const S lambda = S(0.95);
-  auto guarded = RecursiveLeastSquares<S, P>::make({lambda, S(10), S(1)}).value();
-  auto unguarded = RecursiveLeastSquares<S, P>::make({lambda, S(10), std::numeric_limits<S>::infinity()}).value();
+  auto guarded = RecursiveLeastSquares<S, P, F>::make({lambda, S(10), S(1)}).value();
+  auto unguarded = RecursiveLeastSquares<S, P, F>::make({lambda, S(10), std::numeric_limits<S>::infinity()}).value();
   WhiteRegressor<S, P> reg(61);
   for (int t = 0; t < 500; ++t) {  // excite first: P shrinks well below δ
     const auto& phi = reg.next();
@@ -289,11 +268,12 @@ TEMPLATE_TEST_CASE("The trace bound stops covariance wind-up without excitation"
 }
 
 TEMPLATE_TEST_CASE("Non-finite data are skipped and flagged; reset restores the start", "[ident][rls][bad-input]",
-                   float, double) {
-  using S = TestType;
+                   FloatDefault, DoubleDefault, DoubleSquareRoot, FloatCovariance) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
   constexpr int P = 2;
   const Vec<S, P> theta0(S(0.5), S(-0.5));
-  auto rls = RecursiveLeastSquares<S, P>::make({S(0.98), S(50), S(1)}, theta0).value();
+  auto rls = RecursiveLeastSquares<S, P, F>::make({S(0.98), S(50), S(1)}, theta0).value();
   rls.update(Vec<S, P>(S(1), S(2)), S(3));
   const auto theta = rls.theta();
   const auto cov = rls.covariance();
@@ -316,23 +296,120 @@ TEMPLATE_TEST_CASE("Non-finite data are skipped and flagged; reset restores the 
   CHECK(rls.covariance().isApprox(Mat<S, P, P>::Identity() * S(50)));
 }
 
-TEMPLATE_TEST_CASE("RLS update never allocates", "[ident][rls]", float, double) {
+TEMPLATE_TEST_CASE("RLS update never allocates", "[ident][rls]", FloatDefault, DoubleDefault, DoubleSquareRoot,
+                   FloatCovariance) {
 #if MAGCTL_TEST_COUNT_MALLOC
-  using S = TestType;
-  auto rls = RecursiveLeastSquares<S, 6>::make({S(0.99), S(100), S(1)}).value();
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
+  auto rls = RecursiveLeastSquares<S, 6, F>::make({S(0.99), S(100), S(1)}).value();
   WhiteRegressor<S, 6> reg(71);
-  g_allocations = 0;
-  g_counting = true;
+  start_counting_allocations();
   S acc = 0;
   for (int t = 0; t < 1000; ++t) acc += rls.update(reg.next(), S(1));
-  g_counting = false;
-  CHECK(g_allocations == 0);
+  const auto p = rls.covariance();
+  const auto factor = rls.covariance_factor();
+  rls.reset();
+  CHECK(stop_counting_allocations() == 0);
   CHECK(is_finite(acc));
-  g_counting = true;
+  CHECK(is_finite(p));
+  CHECK(is_finite(factor));
+  start_counting_allocations();
   std::vector<int> probe(3);  // the counter does count
-  g_counting = false;
-  CHECK(g_allocations > 0);
+  CHECK(stop_counting_allocations() > 0);
 #else
   SUCCEED("allocation counting is disabled under AddressSanitizer");
 #endif
+}
+
+namespace {
+
+/// The recursion of the file comment written out in long double: the textbook covariance form,
+/// forgetting while trace P(t−1) < trace_limit·p·δ, P symmetrised after every update.
+template <int P>
+struct TextbookRls {
+  using V = Eigen::Matrix<long double, P, 1>;
+  using M = Eigen::Matrix<long double, P, P>;
+  long double lambda, max_trace;
+  V theta = V::Zero();
+  M p;
+  TextbookRls(long double l, long double delta, long double limit) : lambda(l), max_trace(limit * P * delta) {
+    p = M::Identity() * delta;
+  }
+  void update(const V& phi, long double y) {
+    const long double lam = p.trace() < max_trace ? lambda : 1.0L;
+    const V g = p * phi;
+    const long double alpha = lam + phi.dot(g);
+    theta += g * ((y - phi.dot(theta)) / alpha);
+    p = (p - g * g.transpose() / alpha) / lam;
+    p = ((p + p.transpose()) / 2).eval();
+  }
+};
+
+/// Regressors with white, coloured, constant and zero stretches; y from a fixed θ plus noise.
+template <class S, class F, int P>
+void check_against_textbook(S lambda, S delta, S limit) {
+  INFO("p = " << P << ", lambda = " << lambda << ", delta = " << delta << ", trace_limit = " << limit);
+  auto rls = RecursiveLeastSquares<S, P, F>::make({lambda, delta, limit}).value();
+  TextbookRls<P> ref(lambda, delta, limit);
+  Gaussian g(500 + P);
+  Vec<S, P> theta_true;
+  for (int i = 0; i < P; ++i) theta_true[i] = S(0.3 * (i + 1) * (i % 2 ? -1 : 1));
+  Vec<S, P> phi = Vec<S, P>::Zero();
+  long double max_rel = 0, max_cov = 0;
+  for (int t = 0; t < 3000; ++t) {
+    const int stretch = (t / 250) % 4;  // white, coloured, constant (rank one), nothing
+    if (stretch == 0) {
+      for (int i = 0; i < P; ++i) phi[i] = S(g());
+    } else if (stretch == 1) {
+      for (int i = P - 1; i > 0; --i) phi[i] = phi[i - 1];
+      phi[0] = S(0.9) * phi[0] + S(0.4 * g());
+    } else if (stretch == 2) {
+      phi.setConstant(S(0.7));
+    } else {
+      phi.setZero();
+    }
+    const S y = phi.dot(theta_true) + S(0.01 * g());
+    rls.update(phi, y);
+    ref.update(phi.template cast<long double>(), (long double)y);
+    const long double scale = ref.p.cwiseAbs().maxCoeff();
+    max_cov = std::max(max_cov, (rls.covariance().template cast<long double>() - ref.p).cwiseAbs().maxCoeff() / scale);
+    const long double th = (rls.theta().template cast<long double>() - ref.theta).cwiseAbs().maxCoeff();
+    max_rel = std::max(max_rel, th / (1 + ref.theta.cwiseAbs().maxCoeff()));
+  }
+  INFO("largest deviation from the long-double recursion: theta " << double(max_rel) << ", P " << double(max_cov)
+                                                                   << " (relative to max |P|)");
+  CHECK(rls.samples() == 3000);
+  CHECK(rls.faults() == Fault::none);
+  // Measured: θ within 3e-15 (double) and 1.1e-6 (float), P within 5e-13 and 6e-5.
+  CHECK(double(max_rel) < (std::is_same_v<S, float> ? 1e-4 : 1e-12));
+  CHECK(double(max_cov) < (std::is_same_v<S, float> ? 1e-3 : 1e-11));
+  CHECK(double(rls.covariance_trace()) == Approx(double(ref.p.trace())).epsilon(tol<S>(1e-11, 1e-3)));
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("Both forms follow the textbook recursion, forgetting paused by the trace bound", "[ident][rls]",
+                   FloatDefault, DoubleDefault, DoubleSquareRoot, FloatCovariance) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
+  // p = 1, 5, 9: one register, a partly filled and a two-register column of the padded layout.
+  check_against_textbook<S, F, 1>(S(0.98), S(10), S(1));
+  check_against_textbook<S, F, 5>(S(0.98), S(10), S(1));
+  check_against_textbook<S, F, 9>(S(0.99), S(100), S(2));
+  check_against_textbook<S, F, 5>(S(1), S(100), S(1));  // no forgetting at all
+}
+
+TEMPLATE_TEST_CASE("covariance_factor S has S Sᵀ = P", "[ident][rls]", FloatDefault, DoubleDefault,
+                   DoubleSquareRoot, FloatCovariance) {
+  using S = typename TestType::scalar;
+  using F = typename TestType::form;
+  constexpr int P = 4;
+  auto rls = RecursiveLeastSquares<S, P, F>::make({S(0.99), S(100), S(1)}).value();
+  WhiteRegressor<S, P> reg(81);
+  for (int t = 0; t < 500; ++t) rls.update(reg.next(), S(1));
+  const Mat<S, P, P> p = rls.covariance();
+  const Mat<S, P, P> f = rls.covariance_factor();
+  CHECK(is_finite(f));
+  CHECK((f * f.transpose() - p).cwiseAbs().maxCoeff() <= S(64) * std::numeric_limits<S>::epsilon() * p.cwiseAbs().maxCoeff());
+  if constexpr (std::is_same_v<F, CovarianceForm>) CHECK(f.isLowerTriangular());
 }
