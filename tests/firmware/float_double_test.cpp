@@ -1,4 +1,4 @@
-// Float against double (issue 4): the thesis's composed controller (examples/firmware) in
+// Float against double: the thesis's composed controller (examples/firmware) in
 // closed loop with the thesis's plant, 15/20/30 µm at 50 Hz with sensor noise, once with every
 // component in float and once in double. What a Cortex-M4F computes in hardware is good enough
 // if the float loop's RMS tracking error is within 1 % (relative) of the double loop's.
