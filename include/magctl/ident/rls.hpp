@@ -97,7 +97,7 @@ template <class F>
 concept RlsForm = std::same_as<F, CovarianceForm> || std::same_as<F, SquareRootForm>;
 
 /// The square-root form where the covariance form would lose definiteness (float), the
-/// covariance form otherwise (double, long double).
+/// covariance form otherwise (double).
 template <Scalar S>
 using DefaultRlsForm = std::conditional_t<(std::numeric_limits<S>::digits < 53), SquareRootForm, CovarianceForm>;
 
