@@ -48,10 +48,13 @@
 /// others), which the square-root form survives (tested over 10⁷ float updates). Bierman,
 /// Factorization Methods for Discrete Sequential Estimation, 1977.
 ///
-/// | form             | per sample                                            | default for |
-/// |------------------|-------------------------------------------------------|-------------|
-/// | `CovarianceForm` | ≈ 2p² FMAs, one division, loop-carried chain ≈ 5 ops  | double      |
-/// | `SquareRootForm` | ≈ 3p² FMAs, one square root, two divisions             | float       |
+/// | form             | per sample                                        | loop-carried chain             | default for |
+/// |------------------|---------------------------------------------------|--------------------------------|-------------|
+/// | `CovarianceForm` | ≈ 3p² multiply-adds, one division                 | division, multiply, subtract, FMA | double   |
+/// | `SquareRootForm` | ≈ 3p² FMAs, one square root, two divisions        | two p-term reductions, √, ÷, FMA  | float    |
+///
+/// Measured (p = 6, Skylake-SP guest, docs/benchmarks.md): the covariance form takes 0.75× the
+/// time of the square-root form in double; neither reaches the 20 ns that was the target.
 ///
 /// | symbol | size | meaning                                           |
 /// |--------|------|---------------------------------------------------|
