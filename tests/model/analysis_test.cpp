@@ -14,6 +14,7 @@ static int g_eigen_assert_failures = 0;
 #include <complex>
 #include <limits>
 #include <numbers>
+#include <vector>
 
 #include "magctl/model/analysis.hpp"
 
@@ -228,4 +229,64 @@ TEMPLATE_TEST_CASE("Analysis is heap-free for fixed sizes (Eigen's own check)", 
   Eigen::internal::set_is_malloc_allowed(true);
   CHECK(g_eigen_assert_failures > 0);
   CHECK(dyn.size() == 5);
+}
+
+namespace {
+
+/// Largest distance from a computed pole to its nearest unused expected one.
+template <class Poles>
+double pole_error(const Poles& got, std::vector<std::complex<double>> expected) {
+  double worst = 0;
+  for (Index i = 0; i < got.size(); ++i) {
+    const std::complex<double> g(double(got[i].real()), double(got[i].imag()));
+    auto it = std::min_element(expected.begin(), expected.end(),
+                               [&](const auto& a, const auto& b) { return std::abs(a - g) < std::abs(b - g); });
+    worst = std::max(worst, std::abs(*it - g));
+    expected.erase(it);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("poles are the eigenvalues a matrix was built with: A = T diag(blocks) T^-1", "[model][analysis]",
+                   float, double) {
+  using S = TestType;
+  const double tol = std::is_same_v<S, float> ? 1e-4 : 1e-11;
+  // Blocks: real 0.95, −0.3, 0 and the pairs 0.5 ± 0.6j (block [a b; −b a]) and −0.8 ± 0.1j.
+  Mat<double, 7, 7> d = Mat<double, 7, 7>::Zero();
+  d(0, 0) = 0.95;
+  d(1, 1) = -0.3;
+  d(2, 2) = 0.0;
+  d(3, 3) = d(4, 4) = 0.5;
+  d(3, 4) = 0.6;
+  d(4, 3) = -0.6;
+  d(5, 5) = d(6, 6) = -0.8;
+  d(5, 6) = 0.1;
+  d(6, 5) = -0.1;
+  const std::vector<std::complex<double>> expected = {0.95, -0.3, 0.0, {0.5, 0.6}, {0.5, -0.6}, {-0.8, 0.1}, {-0.8, -0.1}};
+  // A well-conditioned similarity: I + (small entries fixed by a formula).
+  Mat<double, 7, 7> t;
+  for (int i = 0; i < 7; ++i)
+    for (int j = 0; j < 7; ++j) t(i, j) = (i == j ? 1.0 : 0.0) + 0.3 * std::sin(1.0 + 3 * i + 7 * j);
+  const Mat<double, 7, 7> a = t * d * t.inverse();
+  const auto sys = DiscreteStateSpace<S, 7>::make(a.cast<S>(), Vec<S, 7>::Ones(), RowVec<S, 7>::Ones(),
+                                                  Mat<S, 1, 1>::Zero(), S(1)).value();
+  CHECK(pole_error(poles(sys), expected) < tol * 10);
+  CHECK(is_stable(sys));
+  CHECK_FALSE(is_stable(sys, S(0.06)));  // 0.95 is within 0.06 of the circle
+  // A cyclic permutation (QR needs its exceptional shift): the cube roots of unity.
+  Mat<S, 3, 3> perm;
+  perm << 0, 0, 1, 1, 0, 0, 0, 1, 0;
+  const auto cyc = ContinuousStateSpace<S, 3>::make(perm, Vec<S, 3>::Ones(), RowVec<S, 3>::Ones(), Mat<S, 1, 1>::Zero())
+                       .value();
+  const double s3 = std::sqrt(3.0) / 2;
+  CHECK(pole_error(poles(cyc), {1.0, {-0.5, s3}, {-0.5, -s3}}) < tol);
+  CHECK_FALSE(is_stable(cyc));  // s = 1 is in the right half-plane
+  // A defective matrix (Jordan block of 0.5, order 3): the eigenvalue is found to ~ε^(1/3).
+  Mat<S, 3, 3> jordan;
+  jordan << S(0.5), 1, 0, 0, S(0.5), 1, 0, 0, S(0.5);
+  const auto jd = DiscreteStateSpace<S, 3>::make(jordan, Vec<S, 3>::Ones(), RowVec<S, 3>::Ones(), Mat<S, 1, 1>::Zero(),
+                                                 S(1)).value();
+  CHECK(pole_error(poles(jd), {0.5, 0.5, 0.5}) < (std::is_same_v<S, float> ? 1e-2 : 1e-5));
 }
