@@ -464,12 +464,12 @@ struct IncrementalPidCase {
 
 // ---- Case: Luenberger observer (predictor form) ----------------------------------------------
 
-/// Critical path: x̂ → C x̂ (mul, FMA: 2) → y − C x̂ (1) → − d u (1) → B u + L·innovation (1)
-/// → A x̂ + (…) (1) → x̂': 6.
+/// Critical path (the library's form x̂' = A x̂ + G u + L (y − C x̂)): x̂ → y − C x̂ (2 FMAs)
+/// → G u + L·residual (1) → + A x̂ (2 FMAs) → x̂': 5.
 template <class S>
 struct ObserverCase {
   static constexpr const char* name = "LuenbergerObserver";
-  static constexpr int floor_fmas = 6;
+  static constexpr int floor_fmas = 5;
 
   struct Lib {
     LuenbergerObserver<S, 2> obs = LuenbergerObserver<S, 2>::make(model<S>(), observer_gain<S>()).value();
@@ -752,12 +752,12 @@ struct SuperTwistingCase {
 // ---- Case: the thesis's controller, composed -------------------------------------------------
 
 /// Observer + SMC + ±4 V limits, `Sampling::command_first` (control/observer_controller.hpp).
-/// Critical path: u(k−1) → innovation − d u (1) → B u + L·innovation (1) → + A x̂ (1) → x̂' →
-/// g·x̂' (mul, FMA: 2) → r/d − g·x̂' (1) → + K ψ (1) → limit min, max (2) → u(k): 9.
+/// Critical path (G = B − L D derived once): u(k−1) → G u + L·residual (1) → + A x̂ (2 FMAs)
+/// → x̂' → r/d − (g/d)·x̂' (2 FMAs) → + K ψ (1) → limits (predicted branches) → u(k): 6.
 template <class S, bool ThesisSign>
 struct ControllerCase {
   static constexpr const char* name = ThesisSign ? "ThesisController(sgn,K=9.5)" : "ThesisController(sat)";
-  static constexpr int floor_fmas = 9;
+  static constexpr int floor_fmas = 6;
 
   using Law = std::conditional_t<ThesisSign, SlidingModeLaw<S, 2, Sign>, SlidingModeLaw<S, 2, Saturation>>;
   using Composed = ObserverController<LuenbergerObserver<S, 2>, Law>;
