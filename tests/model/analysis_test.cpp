@@ -265,11 +265,21 @@ TEMPLATE_TEST_CASE("poles are the eigenvalues a matrix was built with: A = T dia
   d(5, 6) = 0.1;
   d(6, 5) = -0.1;
   const std::vector<std::complex<double>> expected = {0.95, -0.3, 0.0, {0.5, 0.6}, {0.5, -0.6}, {-0.8, 0.1}, {-0.8, -0.1}};
-  // A well-conditioned similarity: I + (small entries fixed by a formula).
-  Mat<double, 7, 7> t;
-  for (int i = 0; i < 7; ++i)
-    for (int j = 0; j < 7; ++j) t(i, j) = (i == j ? 1.0 : 0.0) + 0.3 * std::sin(1.0 + 3 * i + 7 * j);
-  const Mat<double, 7, 7> a = t * d * t.inverse();
+  // A well-conditioned similarity with a closed-form inverse: T = (I + u₁v₁ᵀ)(I + u₂v₂ᵀ),
+  // (I + u vᵀ)⁻¹ = I − u vᵀ / (1 + vᵀu) (Sherman–Morrison).
+  const Mat<double, 7, 7> I7 = Mat<double, 7, 7>::Identity();
+  Vec<double, 7> u1, v1, u2, v2;
+  for (int i = 0; i < 7; ++i) {
+    u1[i] = 0.5 * std::sin(1.0 + 3 * i);
+    v1[i] = 0.4 * std::cos(2.0 + 5 * i);
+    u2[i] = 0.6 * std::cos(0.5 + 2 * i);
+    v2[i] = 0.3 * std::sin(1.5 + 7 * i);
+  }
+  const auto rank1 = [&](const Vec<double, 7>& u, const Vec<double, 7>& v) { return Mat<double, 7, 7>(I7 + u * v.transpose()); };
+  const auto rank1_inv = [&](const Vec<double, 7>& u, const Vec<double, 7>& v) {
+    return Mat<double, 7, 7>(I7 - u * v.transpose() / (1.0 + v.dot(u)));
+  };
+  const Mat<double, 7, 7> a = rank1(u1, v1) * rank1(u2, v2) * d * rank1_inv(u2, v2) * rank1_inv(u1, v1);
   const auto sys = DiscreteStateSpace<S, 7>::make(a.cast<S>(), Vec<S, 7>::Ones(), RowVec<S, 7>::Ones(),
                                                   Mat<S, 1, 1>::Zero(), S(1)).value();
   CHECK(pole_error(poles(sys), expected) < tol * 10);

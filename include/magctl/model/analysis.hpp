@@ -9,7 +9,7 @@
 /// | `is_stable(sys, margin)`       | every \|z\| < 1 − margin         | every Re s < −margin    |
 /// | `controllability_matrix(sys)`  | [B AB … Aᴺ⁻¹B]  (N × N·M)        | same                    |
 /// | `observability_matrix(sys)`    | [C; CA; …; CAᴺ⁻¹]  (N·P × N)     | same                    |
-/// | `rank_report(matrix)`          | numerical rank, σ_max/σ_min (JacobiSVD)                    |
+/// | `rank_report(matrix)`          | numerical rank, σ_max/σ_min (one-sided Jacobi SVD)         |
 /// | `dc_gain(sys)`                 | C (I − A)⁻¹ B + D                | −C A⁻¹ B + D            |
 /// | `frequency_response(sys, f)`   | C (zI − A)⁻¹ B + D, z = e^{jωT}  | same at s = jω          |
 ///
@@ -21,8 +21,10 @@
 ///
 /// The rank report's tolerance is Eigen/LAPACK's default, max(rows, cols)·ε·σ_max unless given;
 /// the condition number is σ_max/σ_min over min(rows, cols) singular values (∞ when σ_min = 0).
-/// Everything here is O(N³), noexcept and heap-free for fixed sizes (the eigenvalue kernel of
-/// model/detail/eigenvalues.hpp; Eigen's fixed-size JacobiSVD, FullPivLU and PartialPivLU).
+/// Everything here is O(N³), noexcept and heap-free for fixed sizes. The decompositions are
+/// the kernels of model/detail/eigenvalues.hpp (poles) and model/detail/dense.hpp (complete-
+/// pivoting LU for the gains, one-sided Jacobi for the singular values), compiled once per
+/// scalar type rather than once per matrix size as Eigen's solvers would be.
 
 #include <algorithm>
 #include <array>
@@ -33,12 +35,10 @@
 #include <type_traits>
 
 #include <Eigen/Core>
-#include <Eigen/LU>
-#include <Eigen/QR>
-#include <Eigen/SVD>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/dense.hpp"
 #include "magctl/model/detail/eigenvalues.hpp"
 #include "magctl/model/state_space.hpp"
 
@@ -55,38 +55,41 @@ struct RankReport {
 
 namespace detail {
 
-/// Singular values of `m`, largest first. A fixed-size rectangular matrix is first reduced to
-/// its square triangular QR factor R (same singular values), then R goes through a
-/// non-preconditioned JacobiSVD — what JacobiSVD's own QR preconditioner does, without the
-/// code path g++ 12 misreads as "maybe uninitialised".
+/// Singular values of `m`, largest first (one-sided Jacobi on the tall orientation,
+/// model/detail/dense.hpp). Heap-free for fixed sizes; a dynamic matrix is copied once.
 template <class Derived>
 [[nodiscard]] auto singular_values(const Eigen::MatrixBase<Derived>& m) noexcept {
   using S = typename Derived::Scalar;
   constexpr int R = Derived::RowsAtCompileTime;
   constexpr int C = Derived::ColsAtCompileTime;
   if constexpr (R == Eigen::Dynamic || C == Eigen::Dynamic) {
-    return Eigen::JacobiSVD<typename Derived::PlainObject>(m.eval()).singularValues().eval();
-  } else if constexpr (R == C) {
-    return Eigen::JacobiSVD<Eigen::Matrix<S, R, R>, Eigen::NoQRPreconditioner>(m.eval()).singularValues().eval();
-  } else {
-    constexpr int K = R < C ? R : C;
-    using Tall = Eigen::Matrix<S, (R > C ? R : C), K>;
-    Tall tall;
-    if constexpr (R > C) {
+    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> tall;
+    if (m.rows() >= m.cols()) {
       tall = m;
     } else {
       tall = m.transpose();
     }
-    const Eigen::HouseholderQR<Tall> qr(tall);
-    const Eigen::Matrix<S, K, K> r = qr.matrixQR().template topRows<K>().template triangularView<Eigen::Upper>();
-    return Eigen::JacobiSVD<Eigen::Matrix<S, K, K>, Eigen::NoQRPreconditioner>(r).singularValues().eval();
+    Eigen::Matrix<S, Eigen::Dynamic, 1> sv(tall.cols());
+    jacobi_singular_values(tall.data(), tall.rows(), tall.cols(), sv.data());
+    return sv;
+  } else {
+    constexpr int K = R < C ? R : C;
+    Eigen::Matrix<S, (R > C ? R : C), K> tall;
+    if constexpr (R >= C) {
+      tall = m;
+    } else {
+      tall = m.transpose();
+    }
+    Eigen::Matrix<S, K, 1> sv;
+    jacobi_singular_values(tall.data(), tall.rows(), K, sv.data());
+    return sv;
   }
 }
 
 }  // namespace detail
 
 /// Rank (singular values above `tolerance`, default max(rows, cols)·ε·σ_max) and
-/// condition number σ_max/σ_min of `m`, from a JacobiSVD. Heap-free for fixed sizes.
+/// condition number σ_max/σ_min of `m`, from its singular values. Heap-free for fixed sizes.
 template <class Derived>
 [[nodiscard]] RankReport<typename Derived::Scalar> rank_report(
     const Eigen::MatrixBase<Derived>& m, typename Derived::Scalar tolerance = typename Derived::Scalar(-1)) noexcept {
@@ -213,11 +216,12 @@ template <class T, class MatT>
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] Result<GainType<S, P, M>> static_gain(const Mat<S, N, N>& x, const Mat<S, N, M>& B, const Mat<S, P, N>& C,
                                                     const Mat<S, P, M>& D, const char* what) noexcept {
-  const Eigen::FullPivLU<Mat<S, N, N>> lu(x);
-  if (!lu.isInvertible())
+  Mat<S, N, N> lu = x;
+  Mat<S, N, M> xb = B;
+  std::array<Index, N> perm{};
+  if (!solve_full_pivot(lu.data(), N, xb.data(), M, perm.data()))
     return make_error(ErrorCode::rank_deficient, "dc_gain: ", what,
                       " is singular (a pole at the DC point): the static gain is infinite");
-  const Mat<S, N, M> xb = lu.solve(B);
   const Mat<S, P, M> g = C * xb + D;
   if (!is_finite(g)) return make_error(ErrorCode::non_finite, "dc_gain: the static gain overflows");
   return scalar_or_matrix<GainType<S, P, M>>(g);
@@ -228,8 +232,10 @@ template <Scalar S, int N, int M, int P>
                                                 const Mat<S, P, N>& C, const Mat<S, P, M>& D) noexcept {
   using Cx = std::complex<S>;
   const ComplexMat<S, N, N> x = ComplexMat<S, N, N>::Identity() * point - A.template cast<Cx>();
-  const Eigen::PartialPivLU<ComplexMat<S, N, N>> lu(x);
-  const ComplexMat<S, N, M> xb = lu.solve(B.template cast<Cx>());
+  ComplexMat<S, N, N> lu = x;
+  ComplexMat<S, N, M> xb = B.template cast<Cx>();
+  std::array<Index, N> perm{};
+  (void)solve_full_pivot(lu.data(), N, xb.data(), M, perm.data());  // singular: non-finite
   const ComplexMat<S, P, M> g = C.template cast<Cx>() * xb + D.template cast<Cx>();
   return scalar_or_matrix<ResponseType<S, P, M>>(g);
 }

@@ -36,14 +36,17 @@
 /// | C, D        | P×N, P×M | output matrix, feedthrough       |
 /// | T           | —    | sample time, s (finite, > 0)         |
 ///
-/// Why Eigen's unsupported MatrixFunctions: `.exp()` is Higham's scaling-and-squaring Padé
-/// (degree chosen from the 1-norm, the algorithm MATLAB's `expm` uses), and for fixed sizes it
-/// runs without touching the heap — a hand-written Padé would only re-derive its tables.
-/// `.log()` (Schur–Parlett with inverse scaling and squaring) does allocate (std::list of
-/// eigenvalue clusters): the ZOH inverse is offline code. All arithmetic runs in at least double
-/// precision (float models are widened and the result rounded once). Everything except the
-/// ZOH inverse is heap-free for fixed sizes; all functions are O(N³) and never throw.
-
+/// Implementation. The matrix exponential is Higham's scaling and squaring with the [13/13]
+/// Padé approximant (the algorithm of MATLAB's `expm`; always degree 13, double-precision
+/// accuracy), heap-free; the LU solves are the complete-pivoting kernel of model/detail/
+/// dense.hpp. Both compile once per scalar type and size in a fraction of a second, where
+/// Eigen's `.exp()` and FullPivLU cost 5–10 s per size with GCC at -O1. The logarithm is
+/// Eigen's unsupported MatrixFunctions `.log()` (Schur–Parlett with inverse scaling and
+/// squaring), evaluated on a dynamic-size copy: it allocates (std::list of eigenvalue clusters)
+/// in any case, and one instantiation then serves every size (≈ 30 s of compile time each).
+/// All arithmetic runs in at least double precision (float models are widened and the result
+/// rounded once). Everything except the ZOH inverse is heap-free for fixed sizes; all functions
+/// are O(N³) and never throw.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -53,12 +56,12 @@
 #include <type_traits>
 
 #include <Eigen/Core>
-#include <Eigen/LU>
 #include <unsupported/Eigen/MatrixFunctions>
 
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/dense.hpp"
 #include "magctl/model/detail/eigenvalues.hpp"
 #include "magctl/model/state_space.hpp"
 
@@ -77,6 +80,43 @@ template <Scalar S>
   return {};
 }
 
+/// inv = x⁻¹ (inv holds I on entry); false when x is singular by FullPivLU's rule.
+template <class W, int N>
+[[nodiscard]] bool inverse_in_place(Mat<W, N, N> x, Mat<W, N, N>& inv) noexcept {
+  std::array<Index, N> perm{};
+  return solve_full_pivot(x.data(), N, inv.data(), N, perm.data());
+}
+
+/// e^X by scaling and squaring with the [13/13] Padé approximant (Higham 2005, the degree
+/// MATLAB's expm uses for all but small norms; used here for every norm: one extra product at
+/// most, and no per-degree code). X/2^s with ‖X/2^s‖₁ ≤ θ₁₃ = 5.37, then s squarings.
+template <class W, int K>
+[[nodiscard]] Mat<W, K, K> expm_pade13(const Mat<W, K, K>& x) noexcept {
+  constexpr W b[14] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
+                       129060195264000.0,   10559470521600.0,    670442572800.0,     33522128640.0,
+                       1323241920.0,        40840800.0,          960960.0,           16380.0,
+                       182.0,               1.0};
+  constexpr W theta13 = W(5.371920351148152);
+  const W norm1 = x.cwiseAbs().colwise().sum().maxCoeff();
+  if (!std::isfinite(norm1)) return Mat<W, K, K>::Constant(std::numeric_limits<W>::quiet_NaN());
+  int s = 0;
+  if (norm1 > theta13) s = std::max(0, static_cast<int>(std::ceil(std::log2(norm1 / theta13))));
+  const Mat<W, K, K> a = x * std::ldexp(W(1), -s);
+  const Mat<W, K, K> I = Mat<W, K, K>::Identity();
+  const Mat<W, K, K> a2 = a * a, a4 = a2 * a2, a6 = a4 * a2;
+  const Mat<W, K, K> u_inner = a6 * (b[13] * a6 + b[11] * a4 + b[9] * a2) + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * I;
+  const Mat<W, K, K> u = a * u_inner;
+  const Mat<W, K, K> v = a6 * (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 + b[0] * I;
+  Mat<W, K, K> den = v - u, r = u + v;
+  std::array<Index, K> perm{};
+  (void)solve_full_pivot(den.data(), K, r.data(), K, perm.data());  // V − U is invertible for ‖A‖₁ ≤ θ₁₃
+  for (int i = 0; i < s; ++i) {
+    const Mat<W, K, K> sq = r * r;
+    r = sq;
+  }
+  return r;
+}
+
 /// Tustin with effective period `tp` (T, or the prewarped 2 tan(ω₀T/2)/ω₀), result at period `t`.
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] Result<DiscreteStateSpace<S, N, M, P>> tustin(const ContinuousStateSpace<S, N, M, P>& sys,
@@ -87,11 +127,10 @@ template <Scalar S, int N, int M, int P>
   const Mat<W, N, M> B = sys.B().template cast<W>();
   const Mat<W, P, N> C = sys.C().template cast<W>();
   const Mat<W, P, M> D = sys.D().template cast<W>();
-  const Eigen::FullPivLU<Mat<W, N, N>> lu(I - A * (tp / W(2)));
-  if (!lu.isInvertible())
+  Mat<W, N, N> Mi = I;
+  if (!inverse_in_place<W, N>(I - A * (tp / W(2)), Mi))
     return make_error(ErrorCode::rank_deficient, who, ": I - A T/2 is singular (A has an eigenvalue at 2/T = ",
                       2.0 / static_cast<double>(tp), " 1/s); the bilinear map is undefined");
-  const Mat<W, N, N> Mi = lu.inverse();
   const Mat<W, N, N> Ad = Mi * (I + A * (tp / W(2)));
   const Mat<W, N, M> Bd = Mi * B * tp;
   const Mat<W, P, N> Cd = C * Mi;
@@ -109,11 +148,10 @@ template <Scalar S, int N, int M, int P>
   const Mat<W, N, M> Bd = sys.B().template cast<W>();
   const Mat<W, P, N> Cd = sys.C().template cast<W>();
   const Mat<W, P, M> Dd = sys.D().template cast<W>();
-  const Eigen::FullPivLU<Mat<W, N, N>> lu(Ad + I);
-  if (!lu.isInvertible())
+  Mat<W, N, N> Wi = I;
+  if (!inverse_in_place<W, N>(Ad + I, Wi))
     return make_error(ErrorCode::rank_deficient, who,
                       ": A_d + I is singular (a discrete pole at z = -1); no continuous model maps to it");
-  const Mat<W, N, N> Wi = lu.inverse();
   const Mat<W, N, N> A = (Ad - I) * Wi * (W(2) / tp);
   const Mat<W, N, M> B = Wi * Bd * (W(2) / tp);
   const Mat<W, P, N> C = Cd * Wi * W(2);
@@ -143,7 +181,7 @@ template <Scalar S, int N, int M, int P>
   Mat<W, N + M, N + M> aug = Mat<W, N + M, N + M>::Zero();
   aug.template topLeftCorner<N, N>() = sys.A().template cast<W>() * W(sample_time);
   aug.template topRightCorner<N, M>() = sys.B().template cast<W>() * W(sample_time);
-  const Mat<W, N + M, N + M> e = aug.exp();
+  const Mat<W, N + M, N + M> e = detail::expm_pade13<W, N + M>(aug);
   if (!is_finite(e))
     return make_error(ErrorCode::non_finite, "discretise_zoh: exp(A T) overflows (sample_time = ", sample_time,
                       " is too long for the fastest unstable mode)");
@@ -182,7 +220,10 @@ template <Scalar S, int N, int M, int P>
   Mat<W, N + M, N + M> aug = Mat<W, N + M, N + M>::Identity();
   aug.template topLeftCorner<N, N>() = Ad;
   aug.template topRightCorner<N, M>() = sys.B().template cast<W>();
-  const Mat<W, N + M, N + M> l = aug.log();
+  // Eigen's Schur–Parlett logarithm, on a dynamic matrix: one instantiation serves every size
+  // (it allocates in any case).
+  const Eigen::Matrix<W, Eigen::Dynamic, Eigen::Dynamic> dyn = aug;
+  const Mat<W, N + M, N + M> l = dyn.log();
   if (!is_finite(l))
     return make_error(ErrorCode::non_finite, "continuous_from_zoh: the matrix logarithm is not finite");
   const Mat<W, N, N> A = l.template topLeftCorner<N, N>() / t;

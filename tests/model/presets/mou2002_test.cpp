@@ -6,6 +6,8 @@
 #include <numbers>
 #include <vector>
 
+#include <Eigen/LU>
+
 #include "magctl/model/analysis.hpp"
 #include "magctl/model/presets/mou2002.hpp"
 #include "magctl/model/realisation.hpp"
