@@ -30,6 +30,7 @@ if [ "${1:-}" = "--wrap" ]; then
     [ "$prev" = "-o" ] && out=$a
     prev=$a
   done
+  case "$out" in /*|\?) ;; *) out=$PWD/$out ;; esac
   tfile=$(mktemp)
   status=0
   /usr/bin/time -o "$tfile" -f "%e %U %S %M" "$@" || status=$?
@@ -90,7 +91,7 @@ echo "build-times: $dir ($preset preset, -j$jobs), $(wc -l <"$log") steps"
 [ "$status" = 0 ] || echo "build-times: THE BUILD FAILED (status $status); see $dir/build-times.out"
 echo "slowest $top (wall s, CPU s = user + sys, peak RSS MiB, output):"
 awk '{ printf "%8.1f %8.1f %7.0f  %s\n", $1, $2 + $3, $4 / 1024, $5 }' "$log" \
-  | sort -k2,2 -g -r | head -n "$top" \
+  | sort -k2,2 -g -r | awk -v n="$top" 'NR <= n' \
   | sed "s|$dir/||"
 awk -v wall="$wall" -v user="$user" -v sys="$sys" '
   { cpu += $2 + $3; if ($4 > rss) rss = $4 }

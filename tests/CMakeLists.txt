@@ -5,9 +5,33 @@ target_link_libraries(magctl_catch_main PUBLIC Catch2::Catch2)
 # The same language level as the tests: Catch2 declares its string_view support by it (clang 14
 # defaults to C++14, where the runner would lack StringMaker<std::string_view>).
 target_compile_features(magctl_catch_main PUBLIC cxx_std_20)
+# The runner is Catch2's own code, not under test: unoptimised, it compiles in a third of the time.
+target_compile_options(magctl_catch_main PRIVATE -O0)
+
+# What every test TU is compiled with (the precompiled header must see the same flags).
+add_library(magctl_test_common INTERFACE)
+target_link_libraries(magctl_test_common INTERFACE Catch2::Catch2 magctl::magctl magctl_warnings)
+if(TARGET magctl::nlopt)
+  target_link_libraries(magctl_test_common INTERFACE magctl::nlopt)
+endif()
+target_include_directories(magctl_test_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+
+# One precompiled header for all test TUs: Catch2 and Eigen, third-party code only (a magctl
+# header in it would be parsed before a test's own macros, and could hide a missing #include;
+# the header self-checks below compile without it). Reused by every test target.
+option(MAGCTL_TEST_PCH "Precompile Catch2 and Eigen for the test TUs" ON)
+if(MAGCTL_TEST_PCH)
+  file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/pch_anchor.cpp CONTENT "// anchors the tests' precompiled header\n")
+  add_library(magctl_test_pch OBJECT ${CMAKE_CURRENT_BINARY_DIR}/pch_anchor.cpp)
+  target_link_libraries(magctl_test_pch PRIVATE magctl_test_common)
+  target_precompile_headers(magctl_test_pch PRIVATE
+    <catch2/catch.hpp> <Eigen/Core>
+    <algorithm> <array> <cmath> <complex> <cstdint> <limits> <numeric> <random> <span> <string>
+    <string_view> <type_traits> <vector>)
+endif()
 
 # One executable per test file: tests/<layer>/<name>_test.cpp → test_<layer>_<name>.
-# A test file that needs NLopt is linked with magctl::nlopt; tests/ mirrors include/.
+# (Linking one costs ≈ 0.3 s: merging files into fewer executables would save little.)
 file(GLOB_RECURSE magctl_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 foreach(src IN LISTS magctl_test_sources)
   file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${src})
@@ -17,17 +41,23 @@ foreach(src IN LISTS magctl_test_sources)
   string(REPLACE "/" "_" dir "${dir}")
   set(target test_${dir}_${name})
   add_executable(${target} ${src})
-  target_link_libraries(${target} PRIVATE magctl_catch_main magctl::magctl magctl_warnings)
-  if(TARGET magctl::nlopt)
-    target_link_libraries(${target} PRIVATE magctl::nlopt)
+  target_link_libraries(${target} PRIVATE magctl_catch_main magctl_test_common)
+  # A file that configures Eigen, Catch2 or the standard library by a macro before its includes
+  # (Eigen's EIGEN_RUNTIME_NO_MALLOC heap check, a counting eigen_assert) cannot take the
+  # precompiled header, which would include them first.
+  file(STRINGS ${src} configures REGEX "^[ \t]*#[ \t]*define[ \t]+(EIGEN_|eigen_|CATCH_|_GLIBCXX|NDEBUG)")
+  if(MAGCTL_TEST_PCH AND NOT configures)
+    target_precompile_headers(${target} REUSE_FROM magctl_test_pch)
   endif()
-  target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_test(NAME ${target} COMMAND ${target})
 endforeach()
 
 # Build-system checks (off in the sanitizer build: they test compilation, not behaviour).
 if(MAGCTL_BUILD_CHECKS)
-  # Every public header compiles on its own, and also with -fno-exceptions -fno-rtti.
+  # Every public header compiles on its own (included twice: the include guard), with
+  # -fno-exceptions -fno-rtti (the firmware flags; a header that compiles so compiles without
+  # them too), without the precompiled header, at -O0 (nothing is instantiated but what a
+  # header instantiates by itself).
   file(GLOB_RECURSE magctl_headers CONFIGURE_DEPENDS RELATIVE ${PROJECT_SOURCE_DIR}/include
     ${PROJECT_SOURCE_DIR}/include/magctl/*.hpp)
   set(header_tus "")
@@ -37,14 +67,12 @@ if(MAGCTL_BUILD_CHECKS)
     file(CONFIGURE OUTPUT ${tu} CONTENT "#include \"${h}\"\n#include \"${h}\"  // include guard\n")
     list(APPEND header_tus ${tu})
   endforeach()
-  foreach(flavour IN ITEMS plain noexcept)
-    add_library(magctl_header_check_${flavour} OBJECT ${header_tus})
-    target_link_libraries(magctl_header_check_${flavour} PRIVATE magctl::magctl magctl_warnings)
-    if(TARGET magctl::nlopt)
-      target_link_libraries(magctl_header_check_${flavour} PRIVATE magctl::nlopt)
-    endif()
-  endforeach()
-  target_compile_options(magctl_header_check_noexcept PRIVATE -fno-exceptions -fno-rtti)
+  add_library(magctl_header_check OBJECT ${header_tus})
+  target_link_libraries(magctl_header_check PRIVATE magctl::magctl magctl_warnings)
+  if(TARGET magctl::nlopt)
+    target_link_libraries(magctl_header_check PRIVATE magctl::nlopt)
+  endif()
+  target_compile_options(magctl_header_check PRIVATE -fno-exceptions -fno-rtti -O0)
 
   # Compile-fail tests: tests/compile_fail/<name>.cpp must compile without MAGCTL_COMPILE_FAIL
   # and must fail with it, with a diagnostic matching its "// expect-error: REGEX" line.
