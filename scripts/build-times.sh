@@ -95,8 +95,11 @@ awk '{ printf "%8.1f %8.1f %7.0f  %s\n", $1, $2 + $3, $4 / 1024, $5 }' "$log" \
   | sed "s|$dir/||"
 awk -v wall="$wall" -v user="$user" -v sys="$sys" '
   { cpu += $2 + $3; if ($4 > rss) rss = $4 }
+  /header_check/ { hc += $2 + $3; nhc++ }
+  $5 !~ /\.(o|gch|pch)$/ { ln += $2 + $3; nln++ }
   END {
-    printf "steps: %.1f CPU-min (largest peak RSS %.0f MiB)\n", cpu / 60, rss / 1024
+    printf "steps: %.1f CPU-min (largest peak RSS %.0f MiB); of which %d header self-checks %.0f CPU-s, %d links %.0f CPU-s\n",
+           cpu / 60, rss / 1024, nhc, hc, nln, ln
     printf "whole build: %.1f min wall, %.1f CPU-min (user + sys, make and cmake included)\n",
            wall / 60, (user + sys) / 60
   }' "$log"
