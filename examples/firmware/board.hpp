@@ -5,6 +5,7 @@
 namespace board {
 inline constexpr std::uint32_t core_clock_hz = 25'000'000;  // MPS2-AN386 FPGA clock
 void write(const char* text);                           // semihosting console
+void write_hex(std::uint32_t bits);                     // eight hex digits and a newline
 [[noreturn]] void exit(int status);                     // semihosting exit with status
 void start_systick(std::uint32_t ticks_per_interrupt);
 void stop_systick();

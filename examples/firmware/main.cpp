@@ -20,14 +20,6 @@ std::optional<Controller> controller;
 float commands[replay::length];
 volatile int next_sample = 0;
 
-void write_hex(std::uint32_t bits) {
-  char line[10];
-  for (int i = 0; i < 8; ++i) line[i] = "0123456789abcdef"[(bits >> (28 - 4 * i)) & 0xFu];
-  line[8] = '\n';
-  line[9] = '\0';
-  board::write(line);
-}
-
 }  // namespace
 
 /// The controller step the size report measures: everything one sample costs.
@@ -53,6 +45,6 @@ extern "C" int firmware_main() {
   board::start_systick(board::core_clock_hz / 4000);  // the thesis's 4 kHz loop
   while (next_sample < replay::length) asm volatile("wfi");
   board::stop_systick();
-  for (float u : commands) write_hex(__builtin_bit_cast(std::uint32_t, u));
+  for (float u : commands) board::write_hex(__builtin_bit_cast(std::uint32_t, u));
   return 0;
 }

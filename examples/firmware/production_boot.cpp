@@ -25,16 +25,6 @@ constexpr std::uint32_t ticks_per_sample =
     static_cast<std::uint32_t>(float(board::core_clock_hz) * design::controller.sample_time + 0.5f);
 static_assert(ticks_per_sample >= 1 && ticks_per_sample <= (1u << 24), "sample time out of SysTick's range");
 
-#if defined(FIRMWARE_PRODUCTION_REPLAY)
-void write_hex(std::uint32_t bits) {
-  char line[10];
-  for (int i = 0; i < 8; ++i) line[i] = "0123456789abcdef"[(bits >> (28 - 4 * i)) & 0xFu];
-  line[8] = '\n';
-  line[9] = '\0';
-  board::write(line);
-}
-#endif
-
 }  // namespace
 
 extern "C" [[gnu::flatten]] int firmware_main() {
@@ -53,7 +43,8 @@ extern "C" [[gnu::flatten]] int firmware_main() {
   while (!production::replay_done()) asm volatile("wfi");
   board::stop_systick();
   production::write_command(0.0f);
-  for (int k = 0; k < replay::length; ++k) write_hex(__builtin_bit_cast(std::uint32_t, production::commands[k]));
+  for (int k = 0; k < replay::length; ++k)
+    board::write_hex(__builtin_bit_cast(std::uint32_t, production::commands[k]));
   return 0;
 #endif
 }

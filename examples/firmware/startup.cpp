@@ -33,6 +33,14 @@ namespace board {
 
 void write(const char* text) { semihost_call(0x04, text); }  // SYS_WRITE0
 
+void write_hex(std::uint32_t bits) {
+  char line[10];
+  for (int i = 0; i < 8; ++i) line[i] = "0123456789abcdef"[(bits >> (28 - 4 * i)) & 0xFu];
+  line[8] = '\n';
+  line[9] = '\0';
+  write(line);
+}
+
 [[noreturn]] void exit(int status) {
   // SYS_EXIT_EXTENDED: reason ADP_Stopped_ApplicationExit with an exit status.
   const std::uint32_t block[2] = {0x20026u, static_cast<std::uint32_t>(status)};
