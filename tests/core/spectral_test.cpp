@@ -96,7 +96,7 @@ TEMPLATE_TEST_CASE("schur_stable agrees with the roots a polynomial was built fr
   using R = std::vector<std::complex<long double>>;
   // Inside: real roots, a complex pair, a repeated root, a mixture of order 7.
   CHECK(stable(from_roots<S>(R{0.9L, 0.2L})));
-  CHECK(stable(from_roots<S>(R{-0.95L})));
+  CHECK(stable(from_roots<S>(R{std::complex<long double>(-0.95L)})));
   CHECK(stable(from_roots<S>(pair(0.97L, 2.0L))));
   CHECK(stable(from_roots<S>(R{0.8L, 0.8L, 0.8L})));
   CHECK(stable(from_roots<S>(join({pair(0.8L, 0.3L), pair(0.6L, 2.5L), R{-0.7L, 0.1L, 0.0L}}))));
@@ -116,8 +116,8 @@ TEMPLATE_TEST_CASE("schur_stable agrees with the roots a polynomial was built fr
   const long double d = std::is_same_v<S, float> ? 1e-4L : 1e-9L;
   CHECK(stable(from_roots<S>(join({R{1.0L - d, 0.5L}, pair(0.6L, 1.5L)}))));
   CHECK_FALSE(stable(from_roots<S>(join({R{1.0L + d, 0.5L}, pair(0.6L, 1.5L)}))));
-  CHECK(stable(from_roots<S>(join({pair(1.0L - d, 0.7L), R{-0.3L}}))));
-  CHECK_FALSE(stable(from_roots<S>(join({pair(1.0L + d, 0.7L), R{-0.3L}}))));
+  CHECK(stable(from_roots<S>(join({pair(1.0L - d, 0.7L), R{std::complex<long double>(-0.3L)}}))));
+  CHECK_FALSE(stable(from_roots<S>(join({pair(1.0L + d, 0.7L), R{std::complex<long double>(-0.3L)}}))));
 }
 
 TEMPLATE_TEST_CASE("schur_stable with a radius tests |z| < radius", "[core][spectral]", float, double) {
@@ -129,7 +129,7 @@ TEMPLATE_TEST_CASE("schur_stable with a radius tests |z| < radius", "[core][spec
   CHECK_FALSE(stable(std::vector<S>{S(1), S(-0.5)}, S(0.5)));  // exact: z − 0.5, on |z| = 0.5
   CHECK(stable(a, S(1e3)));
   // Roots 1.5 and 1.3 e^{±2.2j}: unstable, inside any radius above 1.5.
-  const auto b = from_roots<S>(join({R{1.5L}, pair(1.3L, 2.2L)}));
+  const auto b = from_roots<S>(join({R{std::complex<long double>(1.5L)}, pair(1.3L, 2.2L)}));
   CHECK_FALSE(stable(b));
   CHECK(stable(b, S(1.51)));
   CHECK_FALSE(stable(b, S(1.49)));
