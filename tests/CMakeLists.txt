@@ -30,6 +30,14 @@ if(MAGCTL_TEST_PCH)
     <string_view> <type_traits> <vector>)
 endif()
 
+# Test cases tagged [long] (10⁷-step endurance runs) run in the default build only: under
+# ASan + UBSan at -O0 they take minutes (the RLS one 500 s) and test no other code path.
+if(MAGCTL_SANITIZE)
+  set(magctl_test_filter "~[long]")
+else()
+  set(magctl_test_filter "")
+endif()
+
 # One executable per test file: tests/<layer>/<name>_test.cpp → test_<layer>_<name>.
 # (Linking one costs ≈ 0.3 s: merging files into fewer executables would save little.)
 file(GLOB_RECURSE magctl_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
@@ -49,7 +57,7 @@ foreach(src IN LISTS magctl_test_sources)
   if(MAGCTL_TEST_PCH AND NOT configures)
     target_precompile_headers(${target} REUSE_FROM magctl_test_pch)
   endif()
-  add_test(NAME ${target} COMMAND ${target})
+  add_test(NAME ${target} COMMAND ${target} ${magctl_test_filter})
 endforeach()
 
 # Build-system checks (off in the sanitizer build: they test compilation, not behaviour).
