@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <complex>
+#include <numbers>
 #include <type_traits>
 
 #include "control/smc_fixture.hpp"
@@ -26,9 +27,13 @@ struct Errors {
 };
 
 template <class C>
-Errors run(C& smc, const DiscreteStateSpace<typename C::scalar_type, 2>& model) {
+Errors run(C& smc, const DiscreteStateSpace<typename C::scalar_type, 2>& model, double g = 1) {
   using S = typename C::scalar_type;
-  auto plant = DiscretePlant<S, 2>::make(model).value();
+  // A plant g times as strong as the model (g = 1: the model itself).
+  using Model = DiscreteStateSpace<S, 2>;
+  const typename Model::MatB b = model.B() * S(g);
+  const typename Model::MatD d = model.D() * S(g);
+  auto plant = DiscretePlant<S, 2>::make(Model::make(model.A(), b, model.C(), d, model.sample_time()).value()).value();
   const long n = 8000;  // 2 s
   double max_e = 0, ss = 0;
   S y = plant.output();
@@ -76,4 +81,65 @@ TEMPLATE_TEST_CASE("docs/control.md's thesis controller tracks the model; the re
   // ±4 V; its RMS exceeds that of the reference itself (30/√2 µm), i.e. no control at all.
   CHECK(chatter.rms_last_second > smc_test::amplitude_um / std::sqrt(2.0));
   CHECK(chatter.max_last_period <= double(model.D()(0, 0)) * 9.5 * 1.001);
+}
+
+namespace {
+
+// docs/control.md, "Start here", with S for double; returns the controller or the first error.
+template <Scalar S>
+auto start_here() {
+  namespace mou = magctl::presets::mou2002;
+  using Ctl = decltype(make_observer_controller(
+      LuenbergerObserver<S, 2>::make(mou::delay_free_state_space<S>(), Vec<S, 2>::Zero()).value(),
+      SlidingModeLaw<S, 2, Saturation>::make(mou::delay_free_state_space<S>(), {}).value(),
+      mou::command_limits<S>()));
+  // ---- as in docs/control.md ----
+  const auto model = mou::delay_free_state_space<S>();                // 4 kHz, D = 7.56
+  const std::array<std::complex<S>, 2> poles{S(0.5), S(0.5)};         // z-plane observer poles
+  auto gain = place_observer_poles(model, poles);
+  if (!gain) return Ctl(gain.error());                                 // says why, and what to do
+  auto obs = LuenbergerObserver<S, 2>::make(model, *gain);
+  const S K = 2, lambda = 10, T = model.sample_time();
+  const S phi = 2 * model.D()(0, 0) * K * (2 / T + 2 * lambda);       // 2 φ*
+  auto law = SlidingModeLaw<S, 2, Saturation>::make(
+      model, {.surface = {.lambda = lambda}, .switching = {.gain = K, .boundary_layer = phi}});
+  if (!obs || !law) return Ctl(!obs ? obs.error() : law.error());
+  auto smc = make_observer_controller(*obs, *law, mou::command_limits<S>());   // ±4 V
+  // ----
+  return smc;
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("docs/control.md's start-here controller: rounding on the model, the predicted error on a 10 % gain error",
+                   "[control][docs]", float, double) {
+  using S = TestType;
+  namespace mou = magctl::presets::mou2002;
+  const auto model = mou::delay_free_state_space<S>();
+  auto made = start_here<S>();
+  REQUIRE(made.ok());
+  auto smc = *made;
+  // g = 1: the loop inverts the model exactly; only rounding is left.
+  const Errors exact = run(smc, model);
+  CHECK(exact.max_last_period < (std::is_same_v<S, float> ? 2e-3 : 1e-9));
+
+  // g ≠ 1: the law makes C x̂ + D u = r, so the innovation is −e and, for a plant g·G,
+  // e = (1 − g)/(1 + g H(z)) r with H(z) = C (zI − A)⁻¹ L (docs/control.md, "Caveat"). H is
+  // evaluated here in complex double from the placed gain, independently of the simulation.
+  const auto md = mou::delay_free_state_space<double>();
+  const std::array<std::complex<double>, 2> poles{0.5, 0.5};
+  const Vec<double, 2> L = place_observer_poles(md, poles).value();
+  const std::complex<double> z = std::polar(1.0, 2 * std::numbers::pi * 50 / 4000);
+  const std::complex<double> a11 = z - md.A()(0, 0), a12 = -md.A()(0, 1), a21 = -md.A()(1, 0), a22 = z - md.A()(1, 1);
+  const std::complex<double> det = a11 * a22 - a12 * a21;
+  const std::complex<double> w0 = (a22 * L(0) - a12 * L(1)) / det, w1 = (-a21 * L(0) + a11 * L(1)) / det;
+  const std::complex<double> H = md.C()(0, 0) * w0 + md.C()(0, 1) * w1;
+  for (double g : {0.9, 1.1}) {
+    smc.reset();
+    const Errors off = run(smc, model, g);
+    const double predicted = std::abs((1 - g) / (1.0 + g * H)) * smc_test::amplitude_um / std::sqrt(2.0);
+    CAPTURE(g, off.rms_last_second, predicted);
+    CHECK(off.rms_last_second == Approx(predicted).epsilon(0.02));
+    CHECK(off.rms_last_second < 0.02 * smc_test::amplitude_um);  // < 2 % of the amplitude
+  }
 }
