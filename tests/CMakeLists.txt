@@ -103,6 +103,20 @@ if(MAGCTL_BUILD_CHECKS)
     set_tests_properties(compile_fail_${name} PROPERTIES PASS_REGULAR_EXPRESSION "${expect}")
   endforeach()
 
+  # README's snippet is the first C++ a user copies: it is extracted from README.md, built
+  # as a program, and must run and print what README says.
+  file(READ ${PROJECT_SOURCE_DIR}/README.md readme)
+  string(REGEX MATCH "## Using it[^`]*```cpp\n([^`]*)```" readme_match "${readme}")
+  if(NOT CMAKE_MATCH_1)
+    message(FATAL_ERROR "README.md: no ```cpp block under '## Using it'")
+  endif()
+  file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/readme_snippet.cpp CONTENT "${CMAKE_MATCH_1}" @ONLY)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/README.md)
+  add_executable(magctl_readme_snippet ${CMAKE_CURRENT_BINARY_DIR}/readme_snippet.cpp)
+  target_link_libraries(magctl_readme_snippet PRIVATE magctl::magctl magctl_warnings)
+  add_test(NAME readme_snippet COMMAND magctl_readme_snippet)
+  set_tests_properties(readme_snippet PROPERTIES PASS_REGULAR_EXPRESSION "^stable: 1\n$")
+
   # Installing and consuming: find_package from an install prefix, and add_subdirectory.
   add_test(NAME install_and_consume
     COMMAND ${CMAKE_COMMAND} -DMAGCTL_SOURCE=${PROJECT_SOURCE_DIR} -DMAGCTL_BUILD=${PROJECT_BINARY_DIR}
