@@ -366,7 +366,8 @@ TEMPLATE_TEST_CASE("fit_fir is fit_arx with na = 0", "[ident][arx]", float, doub
   CHECK(std::abs(double(fir->theta[1]) - 1.2) < tol<S>(1e-10, 1e-4));
 }
 
-TEST_CASE("The condition limit is 0.01/eps of the scalar", "[ident][arx]") {
-  CHECK(arx_condition_limit<double>() == Approx(0.01 / std::numeric_limits<double>::epsilon()));
-  CHECK(arx_condition_limit<float>() == Approx(0.01f / std::numeric_limits<float>::epsilon()));
+TEST_CASE("The rank tolerance is max(rows, p)*eps of the scalar", "[ident][arx]") {
+  CHECK(arx_rank_tolerance<double>(1000, 5) == std::numeric_limits<double>::epsilon() * 1000);
+  CHECK(arx_rank_tolerance<float>(3, 5) == std::numeric_limits<float>::epsilon() * 5);
+  CHECK(arx_condition_limit<double>(100, 5) == Approx(1.0 / (100 * std::numeric_limits<double>::epsilon())));
 }

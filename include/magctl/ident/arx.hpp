@@ -33,12 +33,25 @@
 /// are computed by JacobiSVD (cheap: p ≤ 48). Equilibration removes pure unit effects (volts
 /// against micrometres); what remains is the genuine collinearity of the regressors.
 ///
-/// Rank deficiency. Data are refused with `ErrorCode::rank_deficient` when the condition number
-/// exceeds `arx_condition_limit<S>()` = 0.01/ε (ε the machine epsilon of S: 4.5·10¹³ for double,
-/// 8.4·10⁴ for float): beyond it fewer than two significant digits of θ̂ survive rounding, so a
-/// single-sine input with na = 2, nb = 3 (condition ≈ 10¹⁴ or more; Octave returns coefficients of order 10⁹ there) gives
-/// an error naming the condition number instead of coefficients of order 10⁹. An identically
-/// zero regressor column and a constant input are refused before the factorisation.
+/// Rank deficiency. Data are refused with `ErrorCode::rank_deficient` when the equilibrated
+/// regressor's numerical rank is below p: a singular value σ_i ≤ τ σ_1 with
+/// τ = `arx_rank_tolerance<S>(rows, p)` = max(rows, p)·ε (ε the machine epsilon of S), the rule
+/// of numpy.linalg.matrix_rank and MATLAB's rank (Golub & Van Loan, §5.5; the derivation is in
+/// ident/detail/least_squares.hpp). A fixed limit on the condition number would not do: the
+/// rounding in R grows with the record, and a single-sine input with na = 2, nb = 3 (three u
+/// lags for a two-dimensional signal) gave σ_p/σ_1 ≈ 10⁻¹³ on 10⁵ rows and b ~ 10⁷. The error
+/// names the rank found, p, σ_p/σ_1 and τ, and what to do (more frequencies in the input, lower
+/// orders). Which orders a periodic input supports: a sine spans 2 dimensions of the u lags,
+/// a constant 1 more (the intercept column shares it), so with noisy y the regressor has rank
+/// na + min(nb, 2k + c) (+1 with an intercept and no constant in u) for k sines plus c = 0/1
+/// constants. An identically zero regressor column and a constant input are refused before the
+/// factorisation. A fit whose residual sum of squares on the data is not below Σ y² over the
+/// rows fitted — no better than θ = 0 — is refused too (recomputed from the data, not from the
+/// factor, so rounding cannot hide it).
+///
+/// Warnings (`ArxFit::warnings`, the fit is still returned): fewer than
+/// `arx_rows_per_parameter_warning` = 10 regression rows per parameter (the estimate is then
+/// mostly noise fitting: its standard errors are large and a residual test has little power).
 ///
 /// Convention. nk is the dead time of b0: the regressor holds u(t−nk). Octave's control package
 /// `arx(..., 'nk', k)` regresses on u(t−k−1): its k is magctl's nk − 1 (docs/ident.md, "Conventions").
@@ -59,7 +72,9 @@
 #include <cstddef>
 #include <limits>
 #include <span>
+#include <string>
 #include <string_view>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -93,13 +108,27 @@ struct ArxFit {
   S noise_variance{};   ///< residual sum of squares / (rows − params)
   S condition_number{}; ///< 2-norm condition of the column-equilibrated regressor Φ·D⁻¹
   Index rows = 0;       ///< regression rows used (N − t0)
+  /// Doubts about a fit that is still returned (file comment: fewer than 10 rows per
+  /// parameter). Empty for a sound fit; each entry a sentence starting with the caller's name.
+  std::vector<std::string> warnings;
 };
 
-/// Largest regressor condition number `fit_arx` accepts: 0.01/ε (see the file comment).
+/// The relative rank tolerance τ = max(rows, p)·ε of `fit_arx` and `StreamingArx`: a singular
+/// value of the equilibrated regressor at or below τ σ_max counts as zero (file comment).
 template <Scalar S>
-[[nodiscard]] constexpr S arx_condition_limit() noexcept {
-  return detail::ls_condition_limit<S>();
+[[nodiscard]] constexpr S arx_rank_tolerance(Index rows, Index params) noexcept {
+  return detail::ls_rank_tolerance<S>(rows, params);
 }
+
+/// The largest condition number of the equilibrated regressor that `rows` rows and `params`
+/// parameters accept: 1/τ (4.5·10¹³ for 100 rows in double, 8.4·10² for 10⁴ rows in float).
+template <Scalar S>
+[[nodiscard]] constexpr S arx_condition_limit(Index rows, Index params) noexcept {
+  return S(1) / detail::ls_rank_tolerance<S>(rows, params);
+}
+
+/// Below this many regression rows per parameter `fit_arx` warns (`ArxFit::warnings`).
+inline constexpr int arx_rows_per_parameter_warning = 10;
 
 namespace detail {
 
@@ -118,8 +147,9 @@ inline constexpr int arx_max_coeffs = default_max_coeffs;
     return make_error(ErrorCode::invalid_argument, who, ": na = ", o.na, " must be in [0, ", arx_max_coeffs - 1, "]");
   if (o.nb < 1 || o.nb > arx_max_coeffs)
     return make_error(ErrorCode::invalid_argument, who, ": nb = ", o.nb, " must be in [1, ", arx_max_coeffs, "]");
-  if (o.nk < 0 || o.nk > 1000000)
-    return make_error(ErrorCode::invalid_argument, who, ": nk = ", o.nk, " must be in [0, 1000000]");
+  if (o.nk < 0 || o.nk > max_dead_time)
+    return make_error(ErrorCode::invalid_argument, who, ": nk = ", o.nk, " must be in [0, ", max_dead_time,
+                      "] (max_dead_time)");
   return {};
 }
 
@@ -142,18 +172,26 @@ template <Scalar S, class Derived>
     return make_error(ErrorCode::insufficient_data, who, ": ", rows, " regression rows for ", p,
                       " parameters; need at least ", p + 1);
 
-  const LsSolution<S> ls = solve_equilibrated<S>(factor, p, arx_condition_limit<S>());
+  const LsSolution<S> ls = solve_equilibrated<S>(factor, p, rows);
   if (ls.outcome == LsOutcome::zero_column)
     return make_error(ErrorCode::rank_deficient, who, ": regressor column ", ls.zero_column, " (",
                       arx_column_name(o, ls.zero_column).view(),
                       ") is identically zero; the data cannot determine its coefficient");
-  if (ls.outcome == LsOutcome::ill_conditioned)
-    return make_error(ErrorCode::rank_deficient, who, ": the regressor is numerically rank deficient (condition number ",
-                      ls.condition, " > ", arx_condition_limit<S>(), " = 0.01/eps); the input does not excite ", p,
-                      " parameters: lower na/nb or use a richer input");
+  if (ls.outcome == LsOutcome::rank_deficient)
+    return make_error(ErrorCode::rank_deficient, who, ": the regressor is rank deficient: numerical rank ", ls.rank,
+                      " of ", p, " parameters (smallest/largest singular value of the equilibrated regressor ",
+                      ls.sv_ratio, " <= tolerance max(rows, p)*eps = ", ls.tolerance, "; condition number ",
+                      ls.condition, "); the input does not excite ", p,
+                      " parameters: excite with more frequencies (a sine determines 2 input lags, a constant 1 more) "
+                      "or lower na/nb");
   const S cond = ls.condition;
   const S dof = static_cast<S>(rows - p);
   const S sigma2 = ls.rho * ls.rho / dof;
+  // Σ y² over the rows is ‖[z; ρ]‖²: a fit that does not lower it is no fit (a zero z).
+  const S yy = factor.derived().col(p).head(p + 1).squaredNorm();
+  if (yy > S(0) && !(ls.rho * ls.rho < yy) && ls.theta.cwiseAbs().maxCoeff() > S(0))
+    return make_error(ErrorCode::rank_deficient, who, ": the fit leaves a residual sum of squares ", ls.rho * ls.rho,
+                      " not below sum y^2 = ", yy, " of the zero model; the regressors do not explain y");
 
   ArxFit<S> fit;
   fit.theta = ls.theta;
@@ -162,6 +200,13 @@ template <Scalar S, class Derived>
   fit.noise_variance = sigma2;
   fit.condition_number = cond;
   fit.rows = rows;
+  if (rows < Index(arx_rows_per_parameter_warning) * p) {
+    Message w;
+    w << who << ": " << rows << " regression rows for " << p << " parameters (" << double(rows) / double(p)
+      << " per parameter, fewer than " << arx_rows_per_parameter_warning
+      << "): the estimate fits much of the noise; use a longer record or lower orders";
+    fit.warnings.emplace_back(w.view());
+  }
   if (!is_finite(fit.theta) || !is_finite(fit.std_errors) || !is_finite(sigma2))
     return make_error(ErrorCode::non_finite, who, ": the solution overflowed (condition number ", cond, ")");
 
@@ -219,7 +264,27 @@ template <Scalar S>
     block.col(p).head(m) = ConstMap(yp + start, m) * scale[p];
   });
   const Matrix factor = r * inv_scale.asDiagonal();
-  return arx_from_factor<S>(factor, rows, o, who);
+  auto fit = arx_from_factor<S>(factor, rows, o, who);
+  if (!fit.ok()) return fit;
+
+  // The zero-model check on the data themselves (second pass, O(rows·p)): a θ̂ that rounding
+  // has blown up shows here even when the factor's ρ looks small.
+  const auto& th = fit->theta;
+  double rss = 0.0, yy = 0.0;
+  for (Index t = t0; t < n; ++t) {
+    double e = double(yp[t]);
+    for (Index i = 0; i < o.na; ++i) e += double(th[i]) * double(yp[t - 1 - i]);
+    for (Index k = 0; k < o.nb; ++k) e -= double(th[o.na + k]) * double(up[t - o.nk - k]);
+    if (o.intercept) e -= double(th[p - 1]);
+    rss += e * e;
+    yy += double(yp[t]) * double(yp[t]);
+  }
+  if (yy > 0.0 && !(rss < yy))
+    return make_error(ErrorCode::rank_deficient, who, ": the fitted model's residual sum of squares ", rss,
+                      " on the data is not below sum y^2 = ", yy,
+                      " of the zero model (theta = 0): the estimate is not trustworthy (condition number ",
+                      fit->condition_number, "); lower na/nb or use a richer input");
+  return fit;
 }
 
 }  // namespace detail
@@ -227,7 +292,9 @@ template <Scalar S>
 /// Fits an ARX(na, nb, nk) model (with intercept if asked) to u → y by QR least squares.
 /// Errors: invalid orders; size_mismatch, insufficient_data (fewer than t0 + p + 1 samples),
 /// non_finite (names the signal and index); rank_deficient for a constant input, an all-zero
-/// regressor column, or a condition number above `arx_condition_limit<S>()`.
+/// regressor column, a numerical rank below p (singular value ≤ `arx_rank_tolerance<S>(rows, p)`
+/// of the largest), or a residual not below the zero model's; invalid_argument for nk outside
+/// [0, max_dead_time]. Doubts about a returned fit are in `ArxFit::warnings`.
 /// Call as `fit_arx<double>(u, y, orders)` when passing containers (spans do not deduce S).
 template <Scalar S>
 [[nodiscard]] Result<ArxFit<S>> fit_arx(std::span<const S> u, std::span<const S> y, ArxOrders orders) {

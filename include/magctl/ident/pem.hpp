@@ -88,7 +88,7 @@
 /// u, y lengths differ → `size_mismatch`; fewer than d + lag + 4p + 10 samples →
 /// `insufficient_data`; NaN/inf → `non_finite` naming the signal and index; a constant (or,
 /// for d > 0, constant after differencing) input or a rank-deficient Jacobian
-/// (cond > 0.01/ε: orders too high, a pole–zero cancellation, an input that does not excite
+/// (numerical rank below p with tolerance max(N, p)·ε, ident/detail/least_squares.hpp: orders too high, a pole–zero cancellation, an input that does not excite
 /// them) → `rank_deficient`; no convergence within the budget → `not_converged` with the
 /// cost and the remaining step.
 
@@ -128,7 +128,9 @@ namespace detail {
                       ", nc = ", o.nc, ", nd = ", o.nd, ", nf = ", o.nf);
   if (o.nb < 1 || o.nb > default_max_coeffs)
     return make_error(ErrorCode::invalid_argument, who, ": nb = ", o.nb, " must be in [1, ", default_max_coeffs, "]");
-  if (o.nk < 0) return make_error(ErrorCode::invalid_argument, who, ": nk = ", o.nk, " must be >= 0");
+  if (o.nk < 0 || o.nk > max_dead_time)
+    return make_error(ErrorCode::invalid_argument, who, ": nk = ", o.nk, " must be in [0, ", max_dead_time,
+                      "] (max_dead_time)");
   if (o.diff < 0 || o.diff > cap)
     return make_error(ErrorCode::invalid_argument, who, ": diff = ", o.diff, " must be in [0, ", cap, "]");
   if (o.na > 0 && (o.nf > 0 || o.nd > 0))

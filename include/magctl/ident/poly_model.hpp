@@ -24,6 +24,12 @@
 
 namespace magctl::ident {
 
+/// The largest dead time nk (in samples) that every estimator of ident/ accepts — `fit_arx`,
+/// `fit_fir`, `StreamingArx` (its MaxDelay), `fit_pem`, `fit_arima` — and the identify tool.
+/// A longer delay is almost certainly a unit mistake (a delay in microseconds given as
+/// samples), and a record must be longer than nk to hold a single regression row.
+inline constexpr int max_dead_time = 100000;
+
 enum class ModelKind { fir, arx, armax, oe, bj };
 
 [[nodiscard]] constexpr std::string_view to_string(ModelKind k) noexcept {

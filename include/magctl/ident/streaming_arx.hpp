@@ -54,7 +54,7 @@ template <Scalar S, int Na, int Nb, bool Intercept = false, int MaxDelay = 16, i
 class StreamingArx {
   static_assert(Na >= 0 && Na < detail::arx_max_coeffs, "StreamingArx: Na must be in [0, 23]");
   static_assert(Nb >= 1 && Nb <= detail::arx_max_coeffs, "StreamingArx: Nb must be in [1, 24]");
-  static_assert(MaxDelay >= 0, "StreamingArx: MaxDelay must be >= 0");
+  static_assert(MaxDelay >= 0 && MaxDelay <= max_dead_time, "StreamingArx: MaxDelay must be in [0, max_dead_time]");
   static_assert(Block >= 1, "StreamingArx: Block must be >= 1");
 
  public:
@@ -95,8 +95,11 @@ class StreamingArx {
   }
 
   /// The least-squares fit of every row so far (see ident/arx.hpp for the fields). Errors:
-  /// insufficient_data (rows ≤ p), rank_deficient (constant input, zero column, condition
-  /// number above `arx_condition_limit<S>()`).
+  /// insufficient_data (rows ≤ p), rank_deficient (constant input, zero column, numerical
+  /// rank below p: a singular value ≤ `arx_rank_tolerance<S>(rows, p)` of the largest, the
+  /// tolerance growing with the rows folded so far). The data-based zero-model check of
+  /// `fit_arx` needs the record and is not made here (the factor-based one is); the warnings
+  /// of `fit_arx` (few rows per parameter) are.
   [[nodiscard]] Result<ArxFit<S>> solve() {
     if (fill_ > history_) fold_pending();
     if (rows_ <= parameters)

@@ -11,16 +11,31 @@
 ///    O(chunk·p). The result is the (p+1)×(p+1) upper-triangular [R z; 0 ρ] with X = QR,
 ///    z = Q₁ᵀy, ρ = ‖y − Xθ̂‖ (Golub & Van Loan, Matrix Computations, 4th ed., §5.2, §6.5.3).
 /// 2. `solve_equilibrated`: with D = diag(‖X e_j‖) = diag(‖R e_j‖) (no pass over the data),
-///    X D⁻¹ = Q (R D⁻¹); its exact 2-norm condition number σ_max/σ_min is that of the p×p
-///    matrix R D⁻¹ (JacobiSVD; p ≤ 48). Equilibration removes pure unit effects (volts against
-///    micrometres); what remains is the genuine collinearity of the regressors. A zero column,
-///    or a condition number above the caller's limit (`ls_condition_limit<S>()` = 0.01/ε
-///    unless the caller has a reason for another), is an outcome, not a solution: the caller
-///    words the error for its own problem. Otherwise
+///    X D⁻¹ = Q (R D⁻¹); its singular values σ_1 ≥ … ≥ σ_p are those of the p×p matrix R D⁻¹
+///    (JacobiSVD; p ≤ 48), and its 2-norm condition number is σ_1/σ_p. Equilibration removes
+///    pure unit effects (volts against micrometres); what remains is the genuine collinearity
+///    of the regressors.
+/// 3. The rank decision. The numerical rank of X D⁻¹ is the number of σ_i above
+///
+///        τ = max(rows, p) · ε · σ_1         (`ls_rank_tolerance`)
+///
+///    — the rule of numpy.linalg.matrix_rank and MATLAB's rank (Golub & Van Loan, §5.5, the
+///    rank-deficient least-squares problem and numerical rank): a singular value below the
+///    backward error of the factorisation, ‖δX‖ ≲ rows·ε·‖X‖ for Householder QR of `rows`
+///    rows (Higham, Accuracy and Stability of Numerical Algorithms, 2nd ed., ch. 19), cannot
+///    be told from zero. The tolerance grows with the record because the rounding does: the
+///    computed R of an exactly rank-deficient X (a single-sine input with three lags of u) has
+///    σ_p/σ_1 ≈ ε·√rows, not 0 (measured: 3·10⁻¹⁶ at 200 rows, 1.3·10⁻¹³ at 10⁵), so the fixed
+///    limit used before (condition ≤ 0.01/ε, i.e. σ_p/σ_1 ≥ 2.2·10⁻¹⁴) accepted it from about
+///    10⁴ rows on and returned b ~ 10⁷; max(rows, p)·ε stays a factor √rows above it. A rank
+///    below p, or a zero column, is an outcome, not a solution: the caller words the error
+///    for its own problem (the rank found, p, σ_p/σ_1 and τ are in the solution). Otherwise
 ///
 ///        θ̂ = R⁻¹ z,   R⁻¹ = D⁻¹ (R D⁻¹)⁻¹,   cov θ̂ = σ² R⁻¹ R⁻ᵀ
 ///
-///    and the caller forms σ̂² from ρ² and its own degrees of freedom.
+///    and the caller forms σ̂² from ρ² and its own degrees of freedom. ε is the working
+///    precision's: float fits on long records accept only mild collinearity (10⁴ rows:
+///    condition ≤ 840); use double data for those.
 ///
 /// Offline code: allocates O(chunk·p + p²); O(rows·p²) flops, p + 1 square roots per chunk.
 
@@ -40,12 +55,10 @@ namespace magctl::ident::detail {
 /// Rows of a regression chunk (fits in L1/L2 with p ≤ 8).
 inline constexpr Index ls_chunk_rows = 512;
 
-/// The default largest condition number of the equilibrated regressor: 0.01/ε, beyond which
-/// fewer than two significant digits of θ̂ survive rounding (4.5·10¹³ for double, 8.4·10⁴
-/// for float).
+/// The relative rank tolerance max(rows, p)·ε of the file comment: σ_i ≤ τ·σ_1 counts as zero.
 template <Scalar S>
-[[nodiscard]] constexpr S ls_condition_limit() noexcept {
-  return S(0.01) / std::numeric_limits<S>::epsilon();
+[[nodiscard]] constexpr S ls_rank_tolerance(Index rows, Index p) noexcept {
+  return S(std::max<Index>({rows, p, Index(1)})) * std::numeric_limits<S>::epsilon();
 }
 
 /// Folds m new regression rows into an upper-triangular factor by Householder reflections:
@@ -102,7 +115,7 @@ template <Scalar S, class Fill>
 enum class LsOutcome : std::uint8_t {
   solved,           ///< θ̂, R⁻¹, ρ and the condition number are set
   zero_column,      ///< column `zero_column` of X is identically zero (or not finite)
-  ill_conditioned,  ///< the condition number exceeds the limit (or is infinite)
+  rank_deficient,   ///< numerical rank < p: σ_p ≤ τ σ_1 (`rank`, `sv_ratio`, `tolerance` set)
 };
 
 /// The solution of an equilibrated least-squares problem (file comment).
@@ -113,25 +126,28 @@ struct LsSolution {
 
   LsOutcome outcome = LsOutcome::solved;
   Index zero_column = -1;  ///< the first zero column (outcome zero_column)
-  S condition{};           ///< 2-norm condition of X D⁻¹ (solved, ill_conditioned)
+  S condition{};           ///< 2-norm condition σ_1/σ_p of X D⁻¹ (solved, rank_deficient)
+  Index rank = 0;          ///< numerical rank: σ_i > τ σ_1 (solved: p)
+  S sv_ratio{};            ///< σ_p/σ_1 of X D⁻¹
+  S tolerance{};           ///< τ/σ_1 = max(rows, p)·ε
   Vector scale;            ///< D: the column norms ‖X e_j‖
   Vector theta;            ///< argmin ‖y − Xθ‖
   Matrix r_inv;            ///< R⁻¹ (upper triangular): cov θ̂ = σ² R⁻¹R⁻ᵀ
   S rho{};                 ///< ‖y − Xθ̂‖
 };
 
-/// Solves the least-squares problem whose augmented factor [R z; 0 ρ] ((p+1)×(p+1), upper
-/// triangle used, row signs arbitrary) is `factor`, refusing a condition number of the
-/// equilibrated X above `condition_limit`.
+/// Solves the least-squares problem of `rows` regression rows whose augmented factor
+/// [R z; 0 ρ] ((p+1)×(p+1), upper triangle used, row signs arbitrary) is `factor`, refusing a
+/// numerical rank below p (file comment).
 template <Scalar S, class Derived>
-[[nodiscard]] LsSolution<S> solve_equilibrated(const Eigen::MatrixBase<Derived>& factor, Index p,
-                                               S condition_limit) {
+[[nodiscard]] LsSolution<S> solve_equilibrated(const Eigen::MatrixBase<Derived>& factor, Index p, Index rows) {
   using Matrix = typename LsSolution<S>::Matrix;
   using Vector = typename LsSolution<S>::Vector;
   LsSolution<S> s;
   Matrix r = factor.derived().topLeftCorner(p, p).template triangularView<Eigen::Upper>();
   const Vector z = factor.derived().col(p).head(p);
   s.rho = std::abs(factor.derived()(p, p));
+  s.tolerance = ls_rank_tolerance<S>(rows, p);
 
   s.scale.resize(p);
   for (Index j = 0; j < p; ++j) {
@@ -146,9 +162,13 @@ template <Scalar S, class Derived>
 
   Eigen::JacobiSVD<Matrix, Eigen::NoQRPreconditioner> svd(r);  // r is square: no QR step
   const Vector sv = svd.singularValues();
+  s.sv_ratio = sv[0] > S(0) ? sv[p - 1] / sv[0] : S(0);
   s.condition = sv[p - 1] > S(0) ? sv[0] / sv[p - 1] : std::numeric_limits<S>::infinity();
-  if (!(s.condition <= condition_limit)) {
-    s.outcome = LsOutcome::ill_conditioned;
+  s.rank = 0;
+  for (Index i = 0; i < p; ++i)
+    if (sv[i] > s.tolerance * sv[0]) ++s.rank;
+  if (s.rank < p || !is_finite(s.condition)) {
+    s.outcome = LsOutcome::rank_deficient;
     return s;
   }
   const auto tri = r.template triangularView<Eigen::Upper>();

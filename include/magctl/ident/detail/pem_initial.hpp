@@ -71,10 +71,14 @@ template <Scalar T>
     block.topLeftCorner(m, p) = x.middleRows(first, m);
     block.col(p).head(m) = y.segment(first, m);
   });
-  const LsSolution<T> ls = solve_equilibrated<T>(factor, p, ls_condition_limit<T>());
+  const LsSolution<T> ls = solve_equilibrated<T>(factor, p, x.rows());
+  if (ls.outcome == LsOutcome::zero_column)
+    return make_error(ErrorCode::rank_deficient, who, ": the initial-estimate regression has an identically zero column ",
+                      ls.zero_column, "; the data do not determine these orders");
   if (ls.outcome != LsOutcome::solved)
-    return make_error(ErrorCode::rank_deficient, who,
-                      ": the initial-estimate regression is rank deficient; the input does not excite these orders");
+    return make_error(ErrorCode::rank_deficient, who, ": the initial-estimate regression is rank deficient (numerical rank ",
+                      ls.rank, " of ", p, ", smallest/largest singular value ", ls.sv_ratio, " <= ", ls.tolerance,
+                      "); the input does not excite these orders: excite with more frequencies or lower the orders");
   if (!is_finite(ls.theta)) return make_error(ErrorCode::non_finite, who, ": the initial estimate overflowed");
   return ls.theta;
 }

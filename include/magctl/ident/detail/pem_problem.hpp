@@ -204,7 +204,8 @@ struct PemLinearisation {
 };
 
 /// Linearises the problem at θ (file comment). Errors: ε overflows → non_finite; a zero
-/// Jacobian column or a condition number above 0.01/ε → rank_deficient.
+/// Jacobian column or a numerical rank below p (tolerance max(N, p)·ε, least_squares.hpp) →
+/// rank_deficient.
 template <Scalar T>
 [[nodiscard]] Result<PemLinearisation<T>> pem_linearise(PemProblem<T>& pr, const typename PemProblem<T>::Vector& theta,
                                                         std::string_view who) {
@@ -224,14 +225,17 @@ template <Scalar T>
   for (const T v : pr.w()) ww += v * v;
   lin.exact = ss <= T(1e-26) * std::max(ww, std::numeric_limits<T>::min());
 
-  const LsSolution<T> ls = solve_equilibrated<T>(factor, p, ls_condition_limit<T>());
+  const LsSolution<T> ls = solve_equilibrated<T>(factor, p, n);
   if (ls.outcome == LsOutcome::zero_column)
     return make_error(ErrorCode::rank_deficient, who, ": parameter ", ls.zero_column,
                       " has no influence on the prediction errors (a zero Jacobian column); the data do not "
                       "determine it");
-  if (ls.outcome == LsOutcome::ill_conditioned)
-    return make_error(ErrorCode::rank_deficient, who, ": the prediction-error Jacobian is rank deficient (condition number ",
-                      ls.condition, "); the orders are too high (a pole-zero cancellation) or the input does not excite them");
+  if (ls.outcome == LsOutcome::rank_deficient)
+    return make_error(ErrorCode::rank_deficient, who, ": the prediction-error Jacobian is rank deficient (numerical rank ",
+                      ls.rank, " of ", p, ", smallest/largest singular value ", ls.sv_ratio, " <= max(N, p)*eps = ",
+                      ls.tolerance, "; condition number ", ls.condition,
+                      "); the orders are too high (a pole-zero cancellation) or the input does not excite them: "
+                      "excite with more frequencies or lower the orders");
   lin.condition = ls.condition;
   const T sigma = std::sqrt(lin.sigma2);
   lin.covariance = lin.sigma2 * ls.r_inv * ls.r_inv.transpose();
