@@ -124,3 +124,25 @@ if(MAGCTL_BUILD_CHECKS)
             -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
   set_tests_properties(install_and_consume PROPERTIES TIMEOUT 600)
 endif()
+
+# ---- Result::value() on an error (core/result.hpp) --------------------------------------------
+# Catch2 v2 has no death tests: a probe program accesses a failed Result and expect_abort.cmake
+# checks that it aborts, with the error on stderr (hosted default) or nothing (the terse build).
+add_executable(magctl_bad_result_access core/bad_result_access.cpp)
+add_executable(magctl_bad_result_access_terse core/bad_result_access.cpp)
+target_compile_definitions(magctl_bad_result_access_terse PRIVATE MAGCTL_TERSE_ERRORS)
+foreach(probe IN ITEMS magctl_bad_result_access magctl_bad_result_access_terse)
+  target_link_libraries(${probe} PRIVATE magctl::magctl magctl_warnings)
+endforeach()
+foreach(mode IN ITEMS value const_value rvalue deref arrow)
+  add_test(NAME core_result_${mode}_on_error_prints_and_aborts
+    COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:magctl_bad_result_access> -DARG=${mode} -DEXPECT_ABORT=ON
+            "-DSTDERR_REGEX=^magctl: value\\(\\) of a failed Result: invalid argument: Gain: k = -1.5 must be >= 0\n$"
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/core/expect_abort.cmake)
+endforeach()
+add_test(NAME core_result_value_terse_aborts_silently
+  COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:magctl_bad_result_access_terse> -DARG=value -DEXPECT_ABORT=ON
+          -DSTDERR_REGEX= -P ${CMAKE_CURRENT_SOURCE_DIR}/core/expect_abort.cmake)
+add_test(NAME core_result_value_on_success_exits_normally
+  COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:magctl_bad_result_access> -DARG=ok -DEXPECT_ABORT=OFF
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/core/expect_abort.cmake)

@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <limits>
 #include <string>
 
 #include "magctl/core/error.hpp"
@@ -18,6 +19,27 @@ TEST_CASE("Message formats text, integers and reals without allocating", "[core]
   CHECK(std::string((Message{} << 9.9999999e6).view()) == "1e7");
   CHECK(std::string((Message{} << 1.0 / 0.0).view()) == "inf");
   CHECK(std::string((Message{} << std::nan("")).view()) == "nan");
+  // Subnormal doubles (10^-324 itself underflows: the formatter scales first).
+  CHECK(std::string((Message{} << std::numeric_limits<double>::denorm_min()).view()) == "4.94066e-324");
+  CHECK(std::string((Message{} << -2.5e-310).view()) == "-2.5e-310");
+  CHECK(std::string((Message{} << std::numeric_limits<double>::max()).view()) == "1.79769e308");
+}
+
+TEST_CASE("Message formats long double as double, with bounds beyond double's range", "[core][error]") {
+  CHECK(std::string((Message{} << 0.5L).view()) == "0.5");
+  CHECK(std::string((Message{} << -1.2872L).view()) == "-1.2872");
+  CHECK(std::string((Message{} << 0.0L).view()) == "0");
+  CHECK(std::string((Message{} << std::numeric_limits<long double>::infinity()).view()) == "inf");
+  CHECK(std::string((Message{} << -std::numeric_limits<long double>::infinity()).view()) == "-inf");
+  CHECK(std::string((Message{} << std::numeric_limits<long double>::quiet_NaN()).view()) == "nan");
+  CHECK(std::string((Message{}.append(3.14159265358979L, 3)).view()) == "3.14");
+  if constexpr (std::numeric_limits<long double>::max_exponent > std::numeric_limits<double>::max_exponent) {
+    // x86's 80-bit long double: 1e400 and 1e-400 have no double.
+    CHECK(std::string((Message{} << 1e400L).view()) == ">1.79769e308");
+    CHECK(std::string((Message{} << -1e400L).view()) == "<-1.79769e308");
+    CHECK(std::string((Message{} << 1e-400L).view()) == "<4.94066e-324");
+    CHECK(std::string((Message{} << -1e-400L).view()) == ">-4.94066e-324");
+  }
 }
 
 TEST_CASE("Message truncates at its capacity and stays terminated", "[core][error]") {

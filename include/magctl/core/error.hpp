@@ -4,7 +4,9 @@
 ///
 /// magctl never throws. A factory returns `Result<Component>`; the error names the parameter
 /// and the rule it broke. The message lives in a fixed buffer, so errors can be made in
-/// firmware without a heap (and without pulling in printf).
+/// firmware without a heap (and without pulling in printf). Accessing the value of a failed
+/// `Result` aborts; a hosted build first writes the error to stderr (`MAGCTL_REPORT_BAD_ACCESS`,
+/// core/result.hpp), a terse or bare-metal one links no stdio for it.
 ///
 /// ## `MAGCTL_TERSE_ERRORS` (opt-in, for small firmware)
 /// By default `Message::append(double)` formats numbers in double with `std::log10`, `std::pow`

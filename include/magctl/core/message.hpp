@@ -52,6 +52,8 @@ class Message {
   /// in double (core/detail/number_format.hpp).
   Message& append(double value, int sig = 6) noexcept;
   Message& append(float value, int sig = 6) noexcept;
+  /// As `double`; a finite value beyond double's range is written as a bound (">1.79769e308").
+  Message& append(long double value, int sig = 6) noexcept;
 #else
   /// As the default, with 32-bit divisions only (a 64-bit division would link libgcc's
   /// __udivmoddi4 on 32-bit cores): the magnitude is divided by 10 in 32- and 16-bit steps.
@@ -86,6 +88,8 @@ class Message {
   /// one beyond float's range is written as a bound (">3.40282e38", "<1.4013e-45").
   Message& append(double value, int sig = 6) noexcept;
   Message& append(float value, int sig = 6) noexcept;
+  /// Narrowed to double first (then to float, as a double is).
+  Message& append(long double value, int sig = 6) noexcept;
 #endif
 
   template <class I>

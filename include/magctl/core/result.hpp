@@ -2,6 +2,16 @@
 /// \file core/result.hpp
 /// `Error{code, message}`, `make_error`, `Result<T>`, `Status` and `MAGCTL_TRY`: how
 /// construction-time failures are returned (see core/error.hpp). Nothing here throws.
+///
+/// **Accessing the value of a failed `Result`** (`value()`, `*`, `->`) is a bug of the caller;
+/// it aborts. Before aborting, a hosted build writes the error to stderr,
+///
+///     magctl: value() of a failed Result: invalid argument: Pid: kp = -1 must be >= 0
+///
+/// so that the bug names itself. `MAGCTL_REPORT_BAD_ACCESS` selects this: by default 1 on an
+/// operating system (`__unix__`, `__APPLE__`, `_WIN32`) unless `MAGCTL_TERSE_ERRORS` is
+/// defined, else 0 — a bare-metal image (examples/firmware) links no stdio and just aborts.
+/// Define it to 0 or 1 to choose (the same in every translation unit of a program).
 
 #include <cstdlib>
 #include <optional>
@@ -11,6 +21,17 @@
 
 #include "magctl/core/error_code.hpp"
 #include "magctl/core/message.hpp"
+
+#if !defined(MAGCTL_REPORT_BAD_ACCESS)
+#if !defined(MAGCTL_TERSE_ERRORS) && (defined(__unix__) || defined(__APPLE__) || defined(_WIN32))
+#define MAGCTL_REPORT_BAD_ACCESS 1
+#else
+#define MAGCTL_REPORT_BAD_ACCESS 0
+#endif
+#endif
+#if MAGCTL_REPORT_BAD_ACCESS
+#include <cstdio>
+#endif
 
 namespace magctl {
 
@@ -31,11 +52,26 @@ template <class... Parts>
 }
 
 namespace detail {
-[[noreturn]] inline void bad_result_access() noexcept { std::abort(); }
+#if MAGCTL_REPORT_BAD_ACCESS
+/// Writes `error` to stderr and aborts. Out of line and cold: `value()` stays a test and a call.
+[[noreturn, gnu::cold, gnu::noinline]] inline void bad_result_access(const Error& error) noexcept {
+  const auto put = [](std::string_view text) { (void)std::fwrite(text.data(), 1, text.size(), stderr); };
+  put("magctl: value() of a failed Result: ");
+  put(to_string(error.code));
+  put(": ");
+  put(error.what());
+  put("\n");
+  (void)std::fflush(stderr);
+  std::abort();
+}
+#else
+/// Aborts (no stdio: see the file comment).
+[[noreturn]] inline void bad_result_access(const Error&) noexcept { std::abort(); }
+#endif
 }  // namespace detail
 
-/// Either a value or an `Error`. Accessing the value of a failed result aborts (no exceptions):
-/// check `ok()` first.
+/// Either a value or an `Error`. Accessing the value of a failed result aborts (no exceptions;
+/// a hosted build first prints the error, see the file comment): check `ok()` first.
 template <class T>
 class [[nodiscard]] Result {
  public:
@@ -49,15 +85,15 @@ class [[nodiscard]] Result {
   explicit operator bool() const noexcept { return ok(); }
 
   [[nodiscard]] T& value() & noexcept {
-    if (!ok()) detail::bad_result_access();
+    if (!ok()) detail::bad_result_access(error_);
     return *value_;
   }
   [[nodiscard]] const T& value() const& noexcept {
-    if (!ok()) detail::bad_result_access();
+    if (!ok()) detail::bad_result_access(error_);
     return *value_;
   }
   [[nodiscard]] T&& value() && noexcept {
-    if (!ok()) detail::bad_result_access();
+    if (!ok()) detail::bad_result_access(error_);
     return std::move(*value_);
   }
   T* operator->() noexcept { return &value(); }

@@ -8,6 +8,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string_view>
 #if !defined(MAGCTL_TERSE_ERRORS)
 #include <cmath>
@@ -31,7 +32,8 @@ inline Message& Message::append(double value, int sig) noexcept {
   }
   if (value == 0.0) return append("0");
   int exponent = static_cast<int>(std::floor(std::log10(value)));
-  double mantissa = value / std::pow(10.0, exponent);
+  // 10^exponent underflows below 1e-308 (subnormal values): scale by 1e300 first.
+  double mantissa = exponent < -300 ? value * 1e300 / std::pow(10.0, exponent + 300) : value / std::pow(10.0, exponent);
   if (mantissa >= 10.0) {  // guard log10 rounding
     mantissa /= 10.0;
     ++exponent;
@@ -165,5 +167,25 @@ inline Message& Message::append(float value, int sig) noexcept { return append(s
 }
 
 #endif
+
+/// Narrows to double. A finite value that double cannot hold is written as a bound, as the terse
+/// formatter writes a double beyond float: ">1.79769e308", "<4.94066e-324" (terse: clamped to
+/// the largest or smallest double, which that formatter then writes as float's bound).
+/// Comparisons only, no libm; where long double is double (Cortex-M) no bound is ever taken.
+inline Message& Message::append(long double value, int sig) noexcept {
+  double narrow = static_cast<double>(value);
+  const bool finite = value - value == 0.0L;
+  const bool negative = value < 0.0L;
+  const bool overflow = finite && narrow - narrow != 0.0;      // rounded to ±inf
+  const bool underflow = finite && value != 0.0L && narrow == 0.0;  // rounded to zero
+#if !defined(MAGCTL_TERSE_ERRORS)
+  if (overflow) return append(negative ? "<-" : ">").append(std::numeric_limits<double>::max(), sig);
+  if (underflow) return append(negative ? ">-" : "<").append(std::numeric_limits<double>::denorm_min(), sig);
+#else
+  if (overflow) narrow = negative ? -std::numeric_limits<double>::max() : std::numeric_limits<double>::max();
+  if (underflow) narrow = negative ? -std::numeric_limits<double>::denorm_min() : std::numeric_limits<double>::denorm_min();
+#endif
+  return append(narrow, sig);
+}
 
 }  // namespace magctl
