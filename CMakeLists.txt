@@ -28,17 +28,35 @@ target_include_directories(magctl INTERFACE
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(magctl INTERFACE Eigen3::Eigen)
 
-# Opt-in headers that need NLopt (prediction-error identification, tuning).
+# Opt-in headers that need NLopt (prediction-error identification, tuning). MAGCTL_HAS_NLOPT
+# tells those headers that the target that links NLopt is in use.
+set(magctl_install_targets magctl)
 find_package(NLopt CONFIG QUIET)
 if(NLopt_FOUND)
   add_library(magctl_nlopt INTERFACE)
   add_library(magctl::nlopt ALIAS magctl_nlopt)
   set_target_properties(magctl_nlopt PROPERTIES EXPORT_NAME nlopt)
   target_link_libraries(magctl_nlopt INTERFACE magctl NLopt::nlopt)
-  set(magctl_install_targets magctl magctl_nlopt)
+  target_compile_definitions(magctl_nlopt INTERFACE MAGCTL_HAS_NLOPT=1)
+  list(APPEND magctl_install_targets magctl_nlopt)
+  set(magctl_with_nlopt ON)
 else()
   message(STATUS "magctl: NLopt not found, magctl::nlopt is not available")
-  set(magctl_install_targets magctl)
+  set(magctl_with_nlopt OFF)
+endif()
+
+# Opt-in offline I/O (include/magctl/io/: the streaming CSV reader, models as JSON).
+find_package(nlohmann_json 3 CONFIG QUIET)
+if(nlohmann_json_FOUND)
+  add_library(magctl_io INTERFACE)
+  add_library(magctl::io ALIAS magctl_io)
+  set_target_properties(magctl_io PROPERTIES EXPORT_NAME io)
+  target_link_libraries(magctl_io INTERFACE magctl nlohmann_json::nlohmann_json)
+  list(APPEND magctl_install_targets magctl_io)
+  set(magctl_with_io ON)
+else()
+  message(STATUS "magctl: nlohmann_json not found, magctl::io is not available")
+  set(magctl_with_io OFF)
 endif()
 
 # Warnings for magctl's own targets (tests, tools, benchmarks), never forced on consumers.
@@ -63,6 +81,14 @@ install(FILES ${PROJECT_BINARY_DIR}/magctlConfig.cmake ${PROJECT_BINARY_DIR}/mag
 if(MAGCTL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # The io headers and their tests need nlohmann_json's target (tests/ links the core ones).
+  if(TARGET magctl::io)
+    foreach(t IN ITEMS magctl_header_check test_io_csv test_io_csv_memory test_io_model_json)
+      if(TARGET ${t})
+        target_link_libraries(${t} PRIVATE magctl::io)
+      endif()
+    endforeach()
+  endif()
 endif()
 if(MAGCTL_BUILD_EXAMPLES)
   add_subdirectory(examples)

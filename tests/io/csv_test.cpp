@@ -1,17 +1,18 @@
-// Tests of the tools' CSV reader (examples/common/csv.hpp): what it accepts, and that every
+// Tests of the CSV reader (magctl/io/csv.hpp): what it accepts, and that every
 // refusal is a parse_error whose message starts with "FILE:LINE:COLUMN:" pointing at the
 // offending byte (positions counted by hand from the literal inputs below).
 #include <catch2/catch.hpp>
 
 #include <cstdio>
 #include <fstream>
+#include <random>
 #include <string>
 
-#include "../../examples/common/csv.hpp"
+#include "magctl/io/csv.hpp"
 
 using magctl::ErrorCode;
-using magctl::tools::CsvOptions;
-using magctl::tools::parse_csv;
+using magctl::io::CsvOptions;
+using magctl::io::parse_csv;
 
 namespace {
 
@@ -26,7 +27,7 @@ bool starts_with(const std::string& s, std::string_view prefix) { return s.rfind
 
 }  // namespace
 
-TEST_CASE("CSV: header, named columns, blanks, comments and CRLF", "[examples][csv]") {
+TEST_CASE("CSV: header, named columns, blanks, comments and CRLF", "[io][csv]") {
   const std::string_view text =
       "\xEF\xBB\xBF# recorded 2002-05-01\r\n"
       " t , \"u\" ,y\r\n"
@@ -41,16 +42,18 @@ TEST_CASE("CSV: header, named columns, blanks, comments and CRLF", "[examples][c
   REQUIRE(t.names == std::vector<std::string>{"t", "u", "y"});
   CHECK(t.header_line == 2);
   REQUIRE(t.rows() == 3);
-  CHECK(t.row_lines == std::vector<std::size_t>{3, 6, 7});
+  CHECK(t.first_row_line == 3);
+  CHECK(t.last_row_line == 7);
+  CHECK(t.header == t.names);
   CHECK(t.columns[0] == std::vector<double>{0.0, 1e-3, 2.0});
   CHECK(t.columns[1] == std::vector<double>{1.5, 0.25, 0.5});
   CHECK(t.columns[2] == std::vector<double>{-2.0, 300.0, 7.0});
-  auto u = magctl::tools::column(t, "u");
+  auto u = magctl::io::column(t, "u");
   REQUIRE(u.ok());
-  CHECK(*u == std::vector<double>{1.5, 0.25, 0.5});
+  CHECK(std::vector<double>(u->begin(), u->end()) == std::vector<double>{1.5, 0.25, 0.5});
 }
 
-TEST_CASE("CSV: numbers round-trip exactly and subnormals are accepted", "[examples][csv]") {
+TEST_CASE("CSV: numbers round-trip exactly and subnormals are accepted", "[io][csv]") {
   auto r = parse_csv("x\n0.1\n-1.7976931348623157e308\n4.9406564584124654e-324\n", "n.csv");
   REQUIRE(r.ok());
   CHECK(r->columns[0][0] == 0.1);
@@ -58,14 +61,14 @@ TEST_CASE("CSV: numbers round-trip exactly and subnormals are accepted", "[examp
   CHECK(r->columns[0][2] > 0.0);
 }
 
-TEST_CASE("CSV: a header without rows is a valid, empty table", "[examples][csv]") {
+TEST_CASE("CSV: a header without rows is a valid, empty table", "[io][csv]") {
   auto r = parse_csv("u,y\n\n", "h.csv");
   REQUIRE(r.ok());
   CHECK(r->rows() == 0);
   CHECK(r->columns.size() == 2);
 }
 
-TEST_CASE("CSV: max_rows stops reading (and parsing) after that many rows", "[examples][csv]") {
+TEST_CASE("CSV: max_rows stops reading (and parsing) after that many rows", "[io][csv]") {
   CsvOptions o;
   o.max_rows = 2;
   auto r = parse_csv("u\n1\n2\n3\nnot a number\n", "m.csv", o);
@@ -73,7 +76,7 @@ TEST_CASE("CSV: max_rows stops reading (and parsing) after that many rows", "[ex
   CHECK(r->rows() == 2);
 }
 
-TEST_CASE("CSV: every error names file, line and column", "[examples][csv]") {
+TEST_CASE("CSV: every error names file, line and column", "[io][csv]") {
   SECTION("empty file") {
     CHECK(starts_with(error_of(""), "data.csv:1:1: empty file"));
   }
@@ -132,28 +135,28 @@ TEST_CASE("CSV: every error names file, line and column", "[examples][csv]") {
   }
 }
 
-TEST_CASE("CSV: a missing column is an error at the header line listing the columns", "[examples][csv]") {
+TEST_CASE("CSV: a missing column is an error at the header line listing the columns", "[io][csv]") {
   auto t = parse_csv("# c\nt,x,y\n0,1,2\n", "rig.csv");
   REQUIRE(t.ok());
-  auto u = magctl::tools::column(*t, "u");
+  auto u = magctl::io::column(*t, "u");
   REQUIRE_FALSE(u.ok());
   CHECK(u.error().code == ErrorCode::parse_error);
   CHECK(std::string(u.error().what()) == "rig.csv:2:1: no column 'u' in the header (columns: t, x, y)");
 
   auto headerless = parse_csv("1.0,2.0\n3,4\n", "raw.csv");
   REQUIRE(headerless.ok());
-  auto y = magctl::tools::column(*headerless, "y");
+  auto y = magctl::io::column(*headerless, "y");
   REQUIRE_FALSE(y.ok());
   CHECK(std::string(y.error().what()).find("looks like data: the file needs a header row") != std::string::npos);
 }
 
-TEST_CASE("CSV: files — unreadable paths are io_error naming the file", "[examples][csv]") {
-  auto missing = magctl::tools::read_csv("/nonexistent/dir/data.csv");
+TEST_CASE("CSV: files — unreadable paths are io_error naming the file", "[io][csv]") {
+  auto missing = magctl::io::read_csv("/nonexistent/dir/data.csv");
   REQUIRE_FALSE(missing.ok());
   CHECK(missing.error().code == ErrorCode::io_error);
   CHECK(std::string(missing.error().what()) == "/nonexistent/dir/data.csv: cannot open for reading");
 
-  auto dir = magctl::tools::read_csv("/tmp");
+  auto dir = magctl::io::read_csv("/tmp");
   REQUIRE_FALSE(dir.ok());
   CHECK(dir.error().code == ErrorCode::io_error);
 
@@ -162,16 +165,86 @@ TEST_CASE("CSV: files — unreadable paths are io_error naming the file", "[exam
     std::ofstream f(path, std::ios::binary);
     f << "u,y\n1,2\n3,x\n";
   }
-  auto bad = magctl::tools::read_csv(path);
+  auto bad = magctl::io::read_csv(path);
   std::remove(path.c_str());
   REQUIRE_FALSE(bad.ok());
   CHECK(std::string(bad.error().what()) == path + ":3:3: column 'y': 'x' is not a number");
 }
 
-TEST_CASE("CSV: a very long file name keeps its tail and the location", "[examples][csv]") {
+TEST_CASE("CSV: a very long file name keeps its tail and the location", "[io][csv]") {
   std::string name(300, 'd');  // built in place: GCC 12's -Warray-bounds misfires on string + literal
   name.append("/data.csv");
   const auto m = error_of("u\nz\n", name);
   CHECK(starts_with(m, "..."));
   CHECK(m.find("/data.csv:2:1: column 'u': 'z' is not a number") != std::string::npos);
+}
+
+TEST_CASE("CSV: a selection keeps only the named columns, in the order asked", "[io][csv]") {
+  CsvOptions o;
+  o.columns = {"y", "u"};
+  // Column 'note' holds text: it is not selected, so it is counted but never parsed.
+  auto r = parse_csv("u,note,y\n1,abc,10\n2,,20\n", "s.csv", o);
+  REQUIRE(r.ok());
+  CHECK(r->header == std::vector<std::string>{"u", "note", "y"});
+  CHECK(r->names == std::vector<std::string>{"y", "u"});
+  REQUIRE(r->columns.size() == 2);
+  CHECK(r->columns[0] == std::vector<double>{10.0, 20.0});
+  CHECK(r->columns[1] == std::vector<double>{1.0, 2.0});
+  auto note = magctl::io::column(*r, "note");
+  REQUIRE_FALSE(note.ok());
+  CHECK(std::string(note.error().what()) == "s.csv:1:1: column 'note' was not selected when the file was read");
+
+  SECTION("the field count is still checked in every row") {
+    const auto bad = parse_csv("u,note,y\n1,abc,10\n2,20\n", "s.csv", o);
+    REQUIRE_FALSE(bad.ok());
+    CHECK(starts_with(std::string(bad.error().what()), "s.csv:3:5: row has 2 fields, fewer than the header's 3"));
+  }
+  SECTION("a selected column the header lacks fails at the header, before any row") {
+    CsvOptions w;
+    w.columns = {"u", "v"};
+    const auto bad = parse_csv("# c\nu,y\n1,not a number\n", "s.csv", w);
+    REQUIRE_FALSE(bad.ok());
+    CHECK(std::string(bad.error().what()) == "s.csv:2:1: no column 'v' in the header (columns: u, y)");
+  }
+  SECTION("a bad number in a selected column is still refused") {
+    const auto bad = parse_csv("u,note,y\n1,abc,1x\n", "s.csv", o);
+    REQUIRE_FALSE(bad.ok());
+    CHECK(starts_with(std::string(bad.error().what()), "s.csv:2:7: column 'y': unexpected 'x'"));
+  }
+}
+
+TEST_CASE("CSV: read_csv gives what parse_csv gives, lines crossing its 64 KiB blocks", "[io][csv]") {
+  // Rows of varying length (some far longer than a block), CRLF and LF mixed, comments, and a
+  // last line without a newline: the file reader must join the pieces exactly as the text
+  // reader splits them.
+  std::string text = "\xEF\xBB\xBFt,u,y\n";
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<int> pad(0, 40);
+  for (int i = 0; i < 20000; ++i) {
+    text += std::to_string(i) + "," + std::string(static_cast<std::size_t>(pad(rng)), ' ') + std::to_string(i % 97) +
+            ".25," + std::to_string(-i) + "e-3";
+    if (i % 5000 == 17) text += std::string(70000, ' ');  // one line longer than a block
+    text += i % 3 == 0 ? "\r\n" : "\n";
+    if (i % 1000 == 999) text += "# comment\n\n";
+  }
+  text += "1,2,3";
+  const std::string path = "magctl_csv_test_blocks.csv";
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << text;
+  }
+  CsvOptions o;
+  o.columns = {"y", "t"};
+  auto from_file = magctl::io::read_csv(path, o);
+  std::remove(path.c_str());
+  auto from_text = parse_csv(text, path, o);
+  REQUIRE(from_file.ok());
+  REQUIRE(from_text.ok());
+  CHECK(from_file->rows() == 20001);
+  CHECK(from_file->columns == from_text->columns);
+  CHECK(from_file->first_row_line == 2);
+  CHECK(from_file->last_row_line == from_text->last_row_line);
+  CHECK(from_file->columns[0][20000] == 3.0);
+  CHECK(from_file->columns[1][123] == 123.0);
+  CHECK(from_file->columns[0][123] == -0.123);
 }
