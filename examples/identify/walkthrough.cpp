@@ -276,7 +276,7 @@ int main(int argc, char** argv) {
     std::printf("   poles %.4f %.4f (stable; erratum 1: the thesis calls it unstable), zeros %.4f %.4f\n",
                 p[0].real(), p[1].real(), z[0].real(), z[1].real());
     std::printf("   DC gain %.2f um/V; |G| at 40, 50, 60 Hz: %.2f, %.2f, %.2f um/V; dead time 3 samples kept (erratum 9)\n\n",
-                g.dc_gain().value(), g.magnitude(40.0, fs), g.magnitude(50.0, fs), g.magnitude(60.0, fs));
+                g.dc_gain().value(), g.magnitude(40.0, fs).value(), g.magnitude(50.0, fs).value(), g.magnitude(60.0, fs).value());
   }
 
   // ---- Part 1: what two sines can identify --------------------------------------------------------
@@ -304,10 +304,10 @@ int main(int argc, char** argv) {
                   fir4->model.b[0], fir4->model.b[1], fir4->model.b[2], fir4->model.b[3]);
       std::printf("      yet G(40 Hz) = %.3f%+.3fj (truth %.3f%+.3fj), G(60 Hz) = %.3f%+.3fj (truth %.3f%+.3fj):\n"
                   "      the data fix the response at the two input frequencies and nothing else.\n",
-                  est.frequency_response(40.0, fs).real(), est.frequency_response(40.0, fs).imag(),
-                  truth.frequency_response(40.0, fs).real(), truth.frequency_response(40.0, fs).imag(),
-                  est.frequency_response(60.0, fs).real(), est.frequency_response(60.0, fs).imag(),
-                  truth.frequency_response(60.0, fs).real(), truth.frequency_response(60.0, fs).imag());
+                  est.frequency_response(40.0, fs)->real(), est.frequency_response(40.0, fs)->imag(),
+                  truth.frequency_response(40.0, fs)->real(), truth.frequency_response(40.0, fs)->imag(),
+                  est.frequency_response(60.0, fs)->real(), est.frequency_response(60.0, fs)->imag(),
+                  truth.frequency_response(60.0, fs)->real(), truth.frequency_response(60.0, fs)->imag());
     } else {
       std::printf("   model (ii), FIR nb = 4: %s\n", fir4.error().what().data());
     }

@@ -14,6 +14,7 @@ static int g_eigen_assert_failures = 0;
 #include <complex>
 #include <limits>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include "magctl/model/analysis.hpp"
@@ -155,31 +156,130 @@ TEMPLATE_TEST_CASE("dc_gain: C (I - A)^-1 B + D discrete, -C A^-1 B + D continuo
   CHECK(gm(0, 1) == Approx(0.0).margin(1e-7));
 }
 
-TEMPLATE_TEST_CASE("frequency_response of the thesis's model at 50 Hz: 11.1 um/V at -15 deg (erratum 1)",
+TEMPLATE_TEST_CASE("frequency_response of the thesis's model at 50 Hz: 11.08 um/V at -14.85 deg (erratum 1)",
                    "[model][analysis]", float, double) {
   using S = TestType;
   const auto d = thesis_delay_free<S>();
   const double T = 1.0 / 4000;
   // Independent computation: B(w)/F(w) with w = q⁻¹ = e^{−jωT}, evaluated term by term.
-  for (double f : {0.0, 1.0, 50.0, 400.0, 1999.0}) {
+  for (double f : {0.0, 1.0, 50.0, 400.0, 1999.0, 2000.0}) {
     const std::complex<double> w = std::polar(1.0, -2 * std::numbers::pi * f * T);
     const std::complex<double> ref = (7.56088 - 7.5816 * w + 0.2708 * w * w) / (1.0 - 1.2872 * w + 0.29768 * w * w);
-    const std::complex<S> g = frequency_response(d, S(f));
+    const std::complex<S> g = frequency_response(d, S(f)).value();
     INFO("f = " << f);
     CHECK(std::abs(std::complex<double>(g) - ref) <= (std::is_same_v<S, float> ? 1e-4 : 1e-10) * std::abs(ref) + 1e-5);
+    CHECK(double(magnitude(d, S(f)).value()) == Approx(std::abs(ref)).epsilon(std::is_same_v<S, float> ? 1e-4 : 1e-10));
+    CHECK(std::abs(double(phase(d, S(f)).value()) - std::arg(ref)) < (std::is_same_v<S, float> ? 1e-4 : 1e-10));
   }
-  const std::complex<S> g50 = frequency_response(d, S(50));
-  CHECK(double(std::abs(g50)) == Approx(11.1).margin(0.05));
-  const double deg = std::arg(std::complex<double>(g50)) * 180 / std::numbers::pi;
-  CHECK(deg == Approx(-15).margin(0.5));
+  // The numbers docs/state-space.md quotes, from the written-out rational function at 50 Hz.
+  const std::complex<double> w50 = std::polar(1.0, -2 * std::numbers::pi * 50 * T);
+  const std::complex<double> g50_ref = (7.56088 - 7.5816 * w50 + 0.2708 * w50 * w50) / (1.0 - 1.2872 * w50 + 0.29768 * w50 * w50);
+  const double deg = std::arg(g50_ref) * 180 / std::numbers::pi;
+  CHECK(std::abs(g50_ref) == Approx(11.08).margin(0.005));
+  CHECK(deg == Approx(-14.85).margin(0.005));
   // With the 3-sample dead time the magnitude is unchanged and the phase drops by
-  // 3·ωT = 3·360°·50/4000 = 13.5°: −15° becomes about −28.5°.
+  // 3·ωT = 3·360°·50/4000 = 13.5°: −14.85° becomes −28.35° — computed both ways: the shift,
+  // and the model with its dead time inside (`faithful`, 5 states: x, u(k−1), u(k−2), u(k−3)).
   const double deg_delayed = deg - 3 * 360.0 * 50 * T;
-  CHECK(deg_delayed == Approx(-28.5).margin(0.5));
-  // Gain at Nyquist ≈ 6.0 µm/V (erratum 10): (b0 − b1 + b2)/(1 − f1 + f2) at z = −1.
-  CHECK(double(std::abs(frequency_response(d, S(2000)))) ==
-        Approx((7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768)).epsilon(1e-4));
-  CHECK(double(std::abs(frequency_response(d, S(2000)))) == Approx(6.0).margin(0.05));
+  CHECK(deg_delayed == Approx(-28.35).margin(0.005));
+  const std::complex<double> g50_ref3 = g50_ref * std::pow(w50, 3);
+  CHECK(std::arg(g50_ref3) * 180 / std::numbers::pi == Approx(deg_delayed).margin(1e-9));
+  Mat<S, 5, 5> a5 = Mat<S, 5, 5>::Zero();
+  a5.template topLeftCorner<2, 2>() = d.A();
+  a5(0, 4) = S(1);  // x1(k+1) = … + u(k−3)
+  a5(3, 2) = S(1);
+  a5(4, 3) = S(1);
+  Vec<S, 5> b5 = Vec<S, 5>::Zero();
+  b5(2) = S(1);
+  RowVec<S, 5> c5 = RowVec<S, 5>::Zero();
+  c5.template head<2>() = d.C();
+  c5(4) = d.D()(0, 0);
+  const auto faithful = DiscreteStateSpace<S, 5>::make(a5, b5, c5, Mat<S, 1, 1>::Zero(), S(T)).value();
+  CHECK(double(phase(faithful, S(50)).value()) * 180 / std::numbers::pi ==
+        Approx(-28.35).margin(std::is_same_v<S, float> ? 0.01 : 0.005));
+  CHECK(double(magnitude(faithful, S(50)).value()) == Approx(std::abs(g50_ref)).epsilon(1e-4));
+  // Gain at Nyquist ≈ 5.96 µm/V (erratum 10's 6.0): (b0 − b1 + b2)/(1 − f1 + f2) at z = −1.
+  CHECK(double(magnitude(d, S(2000)).value()) == Approx((7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768)).epsilon(1e-4));
+  CHECK(double(magnitude(d, S(2000)).value()) == Approx(5.96).margin(0.005));
+}
+
+TEMPLATE_TEST_CASE("frequency_response accepts 0 <= f <= 1/(2T) (discrete), f >= 0 (continuous); else an Error",
+                   "[model][analysis]", float, double) {
+  using S = TestType;
+  // First order: x(k+1) = 0.5 x + u, y = x: G(z) = 1/(z − 0.5); G(1) = 2, G(−1) = −2/3.
+  // T = 1/3000 s: 1/(2T) is not exactly 1500 in binary, the tolerance of 4 ε covers it.
+  Mat<S, 1, 1> a, b, c, dd;
+  a << S(0.5);
+  b << S(1);
+  c << S(1);
+  dd << S(0);
+  const S T = S(1) / S(3000);
+  const auto sys = DiscreteStateSpace<S, 1>::make(a, b, c, dd, T).value();
+  const S inf = std::numeric_limits<S>::infinity();
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  const S nyquist = S(1) / (S(2) * T);
+  REQUIRE(frequency_response(sys, S(0)).ok());
+  CHECK(double(frequency_response(sys, S(0))->real()) == Approx(2.0).epsilon(1e-6));
+  for (S f : {nyquist, S(1500), std::nextafter(nyquist, inf)}) {
+    INFO("f = " << f);
+    const auto g = frequency_response(sys, f);
+    REQUIRE(g.ok());
+    CHECK(double(g->real()) == Approx(-2.0 / 3).epsilon(1e-5));
+    CHECK(double(g->imag()) == Approx(0.0).margin(1e-5));
+  }
+  S above = nyquist;
+  for (int i = 0; i < 16; ++i) above = std::nextafter(above, inf);
+  struct Bad {
+    S f;
+    ErrorCode code;
+    const char* text;
+  };
+  for (const Bad& bad : std::vector<Bad>{{above, ErrorCode::invalid_argument, "above the Nyquist frequency fs/2 = 1500 Hz"},
+                                         {S(1501), ErrorCode::invalid_argument, "above the Nyquist frequency"},
+                                         {S(2999), ErrorCode::invalid_argument, "(it would alias)"},
+                                         {S(-1), ErrorCode::invalid_argument, "f = -1 Hz must be >= 0"},
+                                         {-std::numeric_limits<S>::denorm_min(), ErrorCode::invalid_argument, "must be >= 0"},
+                                         {nan, ErrorCode::non_finite, "f = nan Hz is not finite"},
+                                         {inf, ErrorCode::non_finite, "f = inf Hz is not finite"},
+                                         {-inf, ErrorCode::non_finite, "f = -inf Hz is not finite"}}) {
+    INFO("f = " << bad.f);
+    const auto g = frequency_response(sys, bad.f);
+    REQUIRE_FALSE(g.ok());
+    CHECK(g.error().code == bad.code);
+    CHECK_THAT(std::string(g.error().what()), Catch::Contains("frequency_response: frequency") && Catch::Contains(bad.text));
+    CHECK(magnitude(sys, bad.f).error().code == bad.code);
+    CHECK(phase(sys, bad.f).error().code == bad.code);
+  }
+  // Above Nyquist the old answer was the alias: 2999 Hz is −1 Hz, the conjugate of 1 Hz.
+  // Continuous: any f ≥ 0, however large; negative, NaN and inf refused.
+  Mat<S, 1, 1> ac;
+  ac << S(-100);
+  const auto cont = ContinuousStateSpace<S, 1>::make(ac, b, c, dd).value();
+  REQUIRE(frequency_response(cont, S(0)).ok());
+  CHECK(double(frequency_response(cont, S(0))->real()) == Approx(0.01).epsilon(1e-6));  // 1/100
+  REQUIRE(frequency_response(cont, S(1e6)).ok());
+  CHECK(double(magnitude(cont, S(1e6)).value()) == Approx(1 / (2 * std::numbers::pi * 1e6)).epsilon(1e-4));
+  for (const Bad& bad : std::vector<Bad>{{S(-1), ErrorCode::invalid_argument, "must be >= 0"},
+                                         {nan, ErrorCode::non_finite, "is not finite"},
+                                         {inf, ErrorCode::non_finite, "is not finite"}}) {
+    const auto g = frequency_response(cont, bad.f);
+    REQUIRE_FALSE(g.ok());
+    CHECK(g.error().code == bad.code);
+    CHECK_THAT(std::string(g.error().what()), Catch::Contains(bad.text));
+  }
+  // A pole on the evaluated point: z = −1 at Nyquist, s = 0 at f = 0.
+  Mat<S, 1, 1> am1, a0;
+  am1 << S(-1);
+  a0 << S(0);
+  const auto at_nyquist = DiscreteStateSpace<S, 1>::make(am1, b, c, dd, T).value();
+  const auto g_n = frequency_response(at_nyquist, nyquist);
+  REQUIRE_FALSE(g_n.ok());
+  CHECK(g_n.error().code == ErrorCode::rank_deficient);
+  CHECK_THAT(std::string(g_n.error().what()), Catch::Contains("a pole at f = 1500 Hz"));
+  CHECK(frequency_response(at_nyquist, S(1000)).ok());
+  const auto integrator = ContinuousStateSpace<S, 1>::make(a0, b, c, dd).value();
+  CHECK(frequency_response(integrator, S(0)).error().code == ErrorCode::rank_deficient);
+  CHECK(double(magnitude(integrator, S(1)).value()) == Approx(1 / (2 * std::numbers::pi)).epsilon(1e-5));
 }
 
 TEMPLATE_TEST_CASE("Continuous frequency response at s = j w", "[model][analysis]", float, double) {
@@ -191,9 +291,23 @@ TEMPLATE_TEST_CASE("Continuous frequency response at s = j w", "[model][analysis
   d << S(0);
   const auto sys = ContinuousStateSpace<S, 1>::make(a, b, c, d).value();
   const double f = 100.0 / (2 * std::numbers::pi);  // the corner frequency: |G| = 1/√2, −45°
-  const std::complex<S> g = frequency_response(sys, S(f));
+  const std::complex<S> g = frequency_response(sys, S(f)).value();
   CHECK(double(std::abs(g)) == Approx(1 / std::sqrt(2.0)).epsilon(1e-5));
   CHECK(double(std::arg(g)) == Approx(-std::numbers::pi / 4).epsilon(1e-5));
+  CHECK(double(magnitude(sys, S(f)).value()) == Approx(1 / std::sqrt(2.0)).epsilon(1e-5));
+  CHECK(double(phase(sys, S(f)).value()) == Approx(-std::numbers::pi / 4).epsilon(1e-5));
+  // MIMO: a P×M matrix in a Result, one entry per channel (here diag(1/(jω + 1), 2/(jω + 2))).
+  Mat<S, 2, 2> a2 = Mat<S, 2, 2>::Zero();
+  a2(0, 0) = S(-1);
+  a2(1, 1) = S(-2);
+  const Mat<S, 2, 2> b2 = Mat<S, 2, 2>::Identity() * S(1), c2 = Mat<S, 2, 2>(Vec<S, 2>(S(1), S(2)).asDiagonal());
+  const auto mimo = ContinuousStateSpace<S, 2, 2, 2>::make(a2, b2, c2, Mat<S, 2, 2>::Zero()).value();
+  const double w = 2 * std::numbers::pi * 0.5;
+  const auto gm = frequency_response(mimo, S(0.5)).value();
+  CHECK(std::abs(std::complex<double>(gm(0, 0)) - 1.0 / std::complex<double>(1, w)) < 1e-5);
+  CHECK(std::abs(std::complex<double>(gm(1, 1)) - 2.0 / std::complex<double>(2, w)) < 1e-5);
+  CHECK(std::abs(std::complex<double>(gm(0, 1))) < 1e-6);
+  CHECK_FALSE(frequency_response(mimo, S(-0.5)).ok());
 }
 
 TEMPLATE_TEST_CASE("Analysis is heap-free for fixed sizes (Eigen's own check)", "[model][analysis]", float, double) {
@@ -221,8 +335,8 @@ TEMPLATE_TEST_CASE("Analysis is heap-free for fixed sizes (Eigen's own check)", 
   CHECK(rc.rank == 2);
   CHECK(g.ok());
   CHECK(gc.ok());
-  CHECK(std::abs(h) > S(0));
-  CHECK(std::abs(hc) > S(0));
+  CHECK(std::abs(h.value()) > S(0));
+  CHECK(std::abs(hc.value()) > S(0));
   // The check itself works: a dynamic matrix does allocate.
   Eigen::internal::set_is_malloc_allowed(false);
   Eigen::Matrix<S, Eigen::Dynamic, 1> dyn(5);

@@ -5,6 +5,7 @@
 #include <complex>
 #include <limits>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include "magctl/core/concepts.hpp"
@@ -163,35 +164,77 @@ TEMPLATE_TEST_CASE("Frequency response equals the rational function evaluated di
   const double fs = 1000.0;
   for (double freq : {0.0, 1.0, 37.5, 100.0, 250.0, 499.0, 500.0}) {
     const auto expected = rational(b, f, nk, 2 * std::numbers::pi * freq / fs);
-    const auto g = tf.frequency_response(S(freq), S(fs));
+    const auto g = tf.frequency_response(S(freq), S(fs)).value();
     CHECK(double(g.real()) == Approx(expected.real()).margin(50 * tol<S>()));
     CHECK(double(g.imag()) == Approx(expected.imag()).margin(50 * tol<S>()));
-    CHECK(double(tf.magnitude(S(freq), S(fs))) == Approx(std::abs(expected)).margin(50 * tol<S>()));
-    CHECK(double(tf.phase(S(freq), S(fs))) == Approx(std::arg(expected)).margin(50 * tol<S>()));
+    CHECK(double(tf.magnitude(S(freq), S(fs)).value()) == Approx(std::abs(expected)).margin(50 * tol<S>()));
+    CHECK(double(tf.phase(S(freq), S(fs)).value()) == Approx(std::arg(expected)).margin(50 * tol<S>()));
   }
   // At 0 Hz the response is the DC gain; evaluate(z) agrees on the unit circle.
-  CHECK(double(tf.frequency_response(S(0), S(fs)).real()) == Approx(double(tf.dc_gain().value())).epsilon(tol<S>()));
+  CHECK(double(tf.frequency_response(S(0), S(fs))->real()) == Approx(double(tf.dc_gain().value())).epsilon(tol<S>()));
   const auto z = std::polar(S(1), S(0.9));
   const auto e = rational(b, f, nk, 0.9);
   CHECK(double(std::abs(tf.evaluate(z))) == Approx(std::abs(e)).epsilon(50 * tol<S>()));
 }
 
-TEMPLATE_TEST_CASE("Frequency response outside [0, fs/2] is NaN, not an exception", "[model][tf]", float, double) {
+TEMPLATE_TEST_CASE("Frequency response: 0 <= f <= fs/2 or an Error naming f (the rule of model/detail/frequency.hpp)",
+                   "[model][tf]", float, double) {
   using S = TestType;
+  // 1/(1 − 0.5 q⁻¹): at f = 0, 1/(1 − 0.5) = 2; at Nyquist q⁻¹ = −1, 1/(1 + 0.5) = 2/3.
   auto tf = TransferFunction<S>::make(poly<S>({S(1)}), poly<S>({S(1), S(-0.5)}), 0).value();
   const S inf = std::numeric_limits<S>::infinity();
   const S nan = std::numeric_limits<S>::quiet_NaN();
-  for (auto [freq, fs] : std::vector<std::pair<S, S>>{
-           {S(-1), S(100)}, {S(50.001), S(100)}, {S(10), S(0)}, {S(10), S(-100)}, {nan, S(100)}, {S(10), inf}, {inf, inf}}) {
-    const auto g = tf.frequency_response(freq, fs);
-    CHECK(std::isnan(g.real()));
-    CHECK(std::isnan(g.imag()));
-    CHECK(std::isnan(tf.magnitude(freq, fs)));
-    CHECK(std::isnan(tf.phase(freq, fs)));
+  const S fs = S(100), nyquist = S(50);
+  const auto at = [&](S f) { return tf.frequency_response(f, fs); };
+  REQUIRE(at(S(0)).ok());
+  CHECK(double(at(S(0))->real()) == Approx(2.0).epsilon(tol<S>()));
+  CHECK(double(at(S(0))->imag()) == Approx(0.0).margin(tol<S>()));
+  REQUIRE(at(nyquist).ok());  // the Nyquist frequency itself is valid
+  CHECK(double(at(nyquist)->real()) == Approx(1 / 1.5).epsilon(tol<S>()));
+  CHECK(double(at(nyquist)->imag()) == Approx(0.0).margin(10 * tol<S>()));
+  // One ulp above fs/2 is fs/2 within rounding (4 ε); sixteen ulps above is refused.
+  S above = nyquist;
+  CHECK(at(std::nextafter(nyquist, inf)).ok());
+  for (int i = 0; i < 16; ++i) above = std::nextafter(above, inf);
+  const S below_zero = -std::numeric_limits<S>::denorm_min();
+  struct Bad {
+    S f, fs;
+    ErrorCode code;
+    const char* text;
+  };
+  for (const Bad& bad : std::vector<Bad>{{above, fs, ErrorCode::invalid_argument, "above the Nyquist frequency fs/2 = 50 Hz"},
+                                         {S(50.001), fs, ErrorCode::invalid_argument, "above the Nyquist frequency"},
+                                         {S(1000), fs, ErrorCode::invalid_argument, "above the Nyquist frequency"},
+                                         {S(-1), fs, ErrorCode::invalid_argument, "f = -1 Hz must be >= 0"},
+                                         {below_zero, fs, ErrorCode::invalid_argument, "must be >= 0"},
+                                         {nan, fs, ErrorCode::non_finite, "f = nan Hz is not finite"},
+                                         {inf, fs, ErrorCode::non_finite, "f = inf Hz is not finite"},
+                                         {S(10), S(0), ErrorCode::invalid_argument, "fs = 0 Hz must be > 0"},
+                                         {S(10), S(-100), ErrorCode::invalid_argument, "fs = -100 Hz must be > 0"},
+                                         {S(10), inf, ErrorCode::non_finite, "fs = inf Hz is not finite"},
+                                         {S(10), nan, ErrorCode::non_finite, "fs = nan Hz is not finite"}}) {
+    const auto g = tf.frequency_response(bad.f, bad.fs);
+    INFO("f = " << bad.f << ", fs = " << bad.fs);
+    REQUIRE_FALSE(g.ok());
+    CHECK(g.error().code == bad.code);
+    const std::string what(g.error().what());
+    CHECK_THAT(what, Catch::Contains("TransferFunction::frequency_response") && Catch::Contains(bad.text));
+    CHECK_FALSE(tf.magnitude(bad.f, bad.fs).ok());
+    CHECK_FALSE(tf.phase(bad.f, bad.fs).ok());
+    CHECK(tf.magnitude(bad.f, bad.fs).error().code == bad.code);
   }
-  CHECK_FALSE(std::isnan(tf.frequency_response(S(50), S(100)).real()));  // Nyquist itself is valid
-  // Nyquist of 1/(1 − 0.5 q⁻¹): 1/(1 + 0.5).
-  CHECK(tf.frequency_response(S(50), S(100)).real() == Approx(1 / 1.5).epsilon(tol<S>()));
+  // A pole on the unit circle at the evaluated frequency: 1/(1 + q⁻²) has poles z = ±j, i.e. at
+  // fs/4 = 25 Hz; the gain is infinite there, finite beside it.
+  auto osc = TransferFunction<S>::make(poly<S>({S(1)}), poly<S>({S(1), S(0), S(1)}), 0).value();
+  const auto on_pole = osc.frequency_response(S(25), fs);
+  REQUIRE_FALSE(on_pole.ok());
+  CHECK(on_pole.error().code == ErrorCode::unstable);
+  CHECK_THAT(std::string(on_pole.error().what()), Catch::Contains("pole on the unit circle at f = 25 Hz"));
+  // Beside it: |1/(1 + e^{−2jθ})| = 1/|2 cos θ| at θ = 2π·20/100.
+  CHECK(double(osc.magnitude(S(20), fs).value()) ==
+        Approx(1 / std::abs(2 * std::cos(2 * std::numbers::pi * 20 / 100))).epsilon(10 * tol<S>()));
+  // The unchecked spelling still evaluates any angle (here above π: aliased onto −θ's conjugate).
+  CHECK(std::abs(std::complex<double>(tf.response_at_angle(S(4))) - std::conj(std::complex<double>(tf.response_at_angle(S(2 * std::numbers::pi - 4))))) < 10 * tol<S>());
 }
 
 TEMPLATE_TEST_CASE("The thesis's model read as discrete time (docs/thesis.md, correction 1)", "[model][tf][thesis]", float,
@@ -211,20 +254,27 @@ TEMPLATE_TEST_CASE("The thesis's model read as discrete time (docs/thesis.md, co
   CHECK(double(g3.dc_gain().value()) == Approx(dc).epsilon(std::is_same_v<S, float> ? 1e-4 : 1e-10));
 
   // 50 Hz at 4 kHz: |G| ≈ 11.1 µm/V, phase ≈ −15° (nk = 0), as printed.
-  const auto g = g0.frequency_response(S(freq), S(fs));
+  const auto g = g0.frequency_response(S(freq), S(fs)).value();
   const auto expected = rational({7.56088, -7.5816, 0.2708}, {1, -1.2872, 0.29768}, 0, theta);
   CHECK(double(std::abs(g)) == Approx(std::abs(expected)).epsilon(std::is_same_v<S, float> ? 1e-5 : 1e-12));
   CHECK(double(std::abs(g)) == Approx(11.1).margin(0.05));
   const double deg = 180.0 / std::numbers::pi;
   CHECK(double(std::arg(g)) * deg == Approx(-15.0).margin(0.5));
   // nk = 3 keeps the gain and adds −3ωT = −13.5° of phase.
-  const auto g_3 = g3.frequency_response(S(freq), S(fs));
+  const auto g_3 = g3.frequency_response(S(freq), S(fs)).value();
   CHECK(double(std::abs(g_3)) == Approx(double(std::abs(g))).epsilon(1e-5));
   CHECK(double(std::arg(g_3) - std::arg(g)) * deg == Approx(-3 * theta * deg).margin(1e-3));
   CHECK(-3 * theta * deg == Approx(-13.5));
+  // The phases docs/state-space.md quotes: −14.85° (nk = 0) and −28.35° (nk = 3), from the
+  // rational function written out (`rational`), and the model's response agrees.
+  const auto expected_3 = rational({7.56088, -7.5816, 0.2708}, {1, -1.2872, 0.29768}, 3, theta);
+  CHECK(std::arg(expected) * deg == Approx(-14.85).margin(0.005));
+  CHECK(std::arg(expected_3) * deg == Approx(-28.35).margin(0.005));
+  CHECK(double(std::arg(g_3)) * deg == Approx(std::arg(expected_3) * deg).margin(std::is_same_v<S, float> ? 1e-3 : 1e-9));
+  CHECK(double(g3.phase(S(freq), S(fs)).value()) == Approx(double(std::arg(g_3))).margin(1e-6));
   // At Nyquist q⁻¹ = −1: B(−1)/F(−1) = 15.41328 / 2.58488 ≈ 5.96 µm/V (docs/thesis.md, correction 10's 6.0).
   const double nyq = (7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768);
-  CHECK(double(g0.magnitude(S(fs / 2), S(fs))) == Approx(nyq).epsilon(1e-5));
+  CHECK(double(g0.magnitude(S(fs / 2), S(fs)).value()) == Approx(nyq).epsilon(1e-5));
   CHECK(nyq == Approx(6.0).margin(0.05));
 
   // Poles: roots of z² − 1.2872 z + 0.29768 (0.985, 0.302); zeros: roots of 7.56088 z² − 7.5816 z + 0.2708.

@@ -12,9 +12,14 @@
 /// | `rank_report(matrix)`          | numerical rank, σ_max/σ_min (one-sided Jacobi SVD)         |
 /// | `dc_gain(sys)`                 | C (I − A)⁻¹ B + D                | −C A⁻¹ B + D            |
 /// | `frequency_response(sys, f)`   | C (zI − A)⁻¹ B + D, z = e^{jωT}  | same at s = jω          |
+/// | `magnitude(sys, f)`, `phase(sys, f)` | \|G\|, arg G (rad) of a SISO model               |
+/// | accepted f (Hz)                | 0 ≤ f ≤ 1/(2T) (Nyquist)         | f ≥ 0                   |
 ///
 /// ω = 2π f with f in Hz. SISO models (M = P = 1) get scalars (S, std::complex<S>) from
-/// `dc_gain` and `frequency_response`; MIMO models get P×M matrices.
+/// `dc_gain` and `frequency_response`; MIMO models get P×M matrices. Every frequency response
+/// returns a `Result`: a frequency outside the accepted range (the rule of
+/// model/detail/frequency.hpp, shared with `TransferFunction::frequency_response`) or a pole
+/// on the evaluated point is an Error, not a NaN or an aliased answer.
 /// Sources: Kailath, *Linear Systems* (1980), §2.2–2.3 (rank tests); Franklin, Powell &
 /// Workman, *Digital Control of Dynamic Systems*, §4.4 (discrete frequency response) and §8.2
 /// (observability); Golub & Van Loan, *Matrix Computations*, §2.5 / §5.5 (numerical rank).
@@ -40,6 +45,7 @@
 #include "magctl/core/types.hpp"
 #include "magctl/model/detail/dense.hpp"
 #include "magctl/model/detail/eigenvalues.hpp"
+#include "magctl/model/detail/frequency.hpp"
 #include "magctl/model/state_space.hpp"
 
 namespace magctl {
@@ -227,16 +233,29 @@ template <Scalar S, int N, int M, int P>
   return scalar_or_matrix<GainType<S, P, M>>(g);
 }
 
+/// C (point·I − A)⁻¹ B + D at a validated frequency `freq_hz` (named in the errors). `point` is a
+/// pole when the LU of point·I − A has a pivot ≤ 8 N ε (|point| + max|aᵢⱼ|) — the rule of
+/// `TransferFunction::frequency_response`, |F| ≤ 8 ε Σ|fᵢ|, on the matrix's scale — or one below
+/// n ε times the largest (FullPivLU's rank rule); e^{jπ} = −1 + 1.2·10⁻¹⁶ j is a pole at −1.
 template <Scalar S, int N, int M, int P>
-[[nodiscard]] ResponseType<S, P, M> response_at(std::complex<S> point, const Mat<S, N, N>& A, const Mat<S, N, M>& B,
-                                                const Mat<S, P, N>& C, const Mat<S, P, M>& D) noexcept {
+[[nodiscard]] Result<ResponseType<S, P, M>> response_at(std::complex<S> point, const Mat<S, N, N>& A,
+                                                        const Mat<S, N, M>& B, const Mat<S, P, N>& C,
+                                                        const Mat<S, P, M>& D, S freq_hz) noexcept {
   using Cx = std::complex<S>;
   const ComplexMat<S, N, N> x = ComplexMat<S, N, N>::Identity() * point - A.template cast<Cx>();
   ComplexMat<S, N, N> lu = x;
   ComplexMat<S, N, M> xb = B.template cast<Cx>();
   std::array<Index, N> perm{};
-  (void)solve_full_pivot(lu.data(), N, xb.data(), M, perm.data());  // singular: non-finite
+  bool invertible = solve_full_pivot(lu.data(), N, xb.data(), M, perm.data());
+  const S floor = S(8 * N) * std::numeric_limits<S>::epsilon() * (std::abs(point) + A.cwiseAbs().maxCoeff());
+  for (int k = 0; k < N; ++k)
+    if (!(std::abs(lu(k, k)) > floor)) invertible = false;
+  if (!invertible)
+    return make_error(ErrorCode::rank_deficient, "frequency_response: a pole at f = ", freq_hz,
+                      " Hz (on the unit circle, or the imaginary axis): the gain is infinite");
   const ComplexMat<S, P, M> g = C.template cast<Cx>() * xb + D.template cast<Cx>();
+  if (!is_finite(g.real()) || !is_finite(g.imag()))
+    return make_error(ErrorCode::non_finite, "frequency_response: the gain at f = ", freq_hz, " Hz overflows");
   return scalar_or_matrix<ResponseType<S, P, M>>(g);
 }
 
@@ -254,20 +273,42 @@ template <Scalar S, int N, int M, int P>
   return detail::static_gain<S, N, M, P>(-sys.A(), sys.B(), sys.C(), sys.D(), "A");
 }
 
-/// G(e^{jωT}) = C (e^{jωT} I − A)⁻¹ B + D at `freq_hz`. Non-finite exactly on a pole.
+/// G(e^{jωT}) = C (e^{jωT} I − A)⁻¹ B + D at `freq_hz`, 0 ≤ f ≤ 1/(2T) (model/detail/frequency.hpp).
+/// Errors: f non-finite → `non_finite`; f < 0 or above Nyquist → `invalid_argument`; a pole at
+/// e^{jωT} → `rank_deficient`; an overflowing gain → `non_finite`.
 template <Scalar S, int N, int M, int P>
-[[nodiscard]] detail::ResponseType<S, P, M> frequency_response(const DiscreteStateSpace<S, N, M, P>& sys,
-                                                               S freq_hz) noexcept {
+[[nodiscard]] Result<detail::ResponseType<S, P, M>> frequency_response(const DiscreteStateSpace<S, N, M, P>& sys,
+                                                                       S freq_hz) noexcept {
+  MAGCTL_TRY(detail::check_frequency("frequency_response", freq_hz, S(1) / (S(2) * sys.sample_time())));
   const S wt = S(2) * std::numbers::pi_v<S> * freq_hz * sys.sample_time();
-  return detail::response_at<S, N, M, P>(std::polar(S(1), wt), sys.A(), sys.B(), sys.C(), sys.D());
+  return detail::response_at<S, N, M, P>(std::polar(S(1), wt), sys.A(), sys.B(), sys.C(), sys.D(), freq_hz);
 }
 
-/// G(jω) = C (jω I − A)⁻¹ B + D at `freq_hz`. Non-finite exactly on a pole.
+/// G(jω) = C (jω I − A)⁻¹ B + D at `freq_hz` ≥ 0. Errors as the discrete overload (no upper bound).
 template <Scalar S, int N, int M, int P>
-[[nodiscard]] detail::ResponseType<S, P, M> frequency_response(const ContinuousStateSpace<S, N, M, P>& sys,
-                                                               S freq_hz) noexcept {
+[[nodiscard]] Result<detail::ResponseType<S, P, M>> frequency_response(const ContinuousStateSpace<S, N, M, P>& sys,
+                                                                       S freq_hz) noexcept {
+  MAGCTL_TRY(detail::check_frequency("frequency_response", freq_hz, std::numeric_limits<S>::infinity()));
   const S w = S(2) * std::numbers::pi_v<S> * freq_hz;
-  return detail::response_at<S, N, M, P>(std::complex<S>(S(0), w), sys.A(), sys.B(), sys.C(), sys.D());
+  return detail::response_at<S, N, M, P>(std::complex<S>(S(0), w), sys.A(), sys.B(), sys.C(), sys.D(), freq_hz);
+}
+
+/// |G| at `freq_hz` of a SISO model, discrete or continuous (errors as `frequency_response`).
+template <class Sys>
+  requires(Sys::inputs == 1 && Sys::outputs == 1)
+[[nodiscard]] Result<typename Sys::scalar_type> magnitude(const Sys& sys, typename Sys::scalar_type freq_hz) noexcept {
+  const auto g = frequency_response(sys, freq_hz);
+  if (!g.ok()) return g.error();
+  return std::abs(*g);
+}
+
+/// arg G in radians, wrapped to (−π, π], at `freq_hz` of a SISO model (errors as `frequency_response`).
+template <class Sys>
+  requires(Sys::inputs == 1 && Sys::outputs == 1)
+[[nodiscard]] Result<typename Sys::scalar_type> phase(const Sys& sys, typename Sys::scalar_type freq_hz) noexcept {
+  const auto g = frequency_response(sys, freq_hz);
+  if (!g.ok()) return g.error();
+  return std::arg(*g);
 }
 
 }  // namespace magctl

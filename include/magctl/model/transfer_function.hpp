@@ -9,7 +9,7 @@
 /// i.e. y(t) + f1 y(t−1) + … + f_nf y(t−nf) = b0 u(t−nk) + … + b_nb−1 u(t−nk−nb+1).
 /// Frequency response at f Hz, sample period T = 1/fs, ω = 2πf:
 ///
-///     G(e^{jωT}) = B(e^{−jωT}) e^{−jωT·nk} / F(e^{−jωT})
+///     G(e^{jωT}) = B(e^{−jωT}) e^{−jωT·nk} / F(e^{−jωT}),   0 ≤ f ≤ fs/2 (else an Error)
 ///
 /// Source: Ljung, *System Identification*, 2nd ed., §4.2 (eq. 4.37); the thesis's model
 /// (Mou 2002, §3.3, PROC ARIMA `3$ (1)/(1,2)`) read as discrete time (docs/thesis.md, corrections 1, 2, 9).
@@ -54,6 +54,7 @@
 #include "magctl/core/math.hpp"
 #include "magctl/core/status.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/frequency.hpp"
 #include "magctl/model/filter.hpp"
 #include "magctl/model/polynomial.hpp"
 
@@ -192,31 +193,47 @@ class TransferFunction {
     return b_.eval_backward(w) * wk / f_.eval_backward(w);
   }
 
-  /// G(e^{jθ}) for θ = ωT in radians per sample (any real θ; no validation).
+  /// G(e^{jθ}) for θ = ωT in radians per sample: any real θ, no validation (a pole gives
+  /// inf/NaN); `frequency_response` is the checked spelling in Hz.
   [[nodiscard]] std::complex<S> response_at_angle(S theta) const noexcept {
     const std::complex<S> w = std::polar(S(1), -theta);
     const std::complex<S> delay = std::polar(S(1), -theta * static_cast<S>(nk_));
     return b_.eval_backward(w) * delay / f_.eval_backward(w);
   }
 
-  /// G(e^{jωT}) at `freq_hz` for a sample rate `sample_rate_hz`.
-  /// Invalid arguments (non-finite, sample rate ≤ 0, freq outside [0, fs/2]) give
-  /// NaN + NaN·j: check with `std::isnan(g.real())`. Never throws.
-  [[nodiscard]] std::complex<S> frequency_response(S freq_hz, S sample_rate_hz) const noexcept {
-    constexpr S nan = std::numeric_limits<S>::quiet_NaN();
-    if (!is_finite(freq_hz) || !is_finite(sample_rate_hz) || !(sample_rate_hz > S(0)) || freq_hz < S(0) ||
-        freq_hz > sample_rate_hz / S(2))
-      return {nan, nan};
-    return response_at_angle(S(2) * std::numbers::pi_v<S> * freq_hz / sample_rate_hz);
+  /// G(e^{jωT}) at `freq_hz` for a sample rate `sample_rate_hz`, 0 ≤ f ≤ fs/2: the rule every
+  /// frequency response follows (model/detail/frequency.hpp; the state-space one in
+  /// model/analysis.hpp). Errors: f or fs non-finite → `non_finite`; fs ≤ 0, f < 0 or
+  /// f > fs/2 → `invalid_argument`; a pole on the evaluated point (|F(e^{−jωT})| ≤ 8 ε Σ|fᵢ|,
+  /// the rule of `dc_gain`) → `unstable`; an overflowing gain → `non_finite`.
+  [[nodiscard]] Result<std::complex<S>> frequency_response(S freq_hz, S sample_rate_hz) const noexcept {
+    MAGCTL_TRY(detail::check_discrete_frequency("TransferFunction::frequency_response", freq_hz, sample_rate_hz));
+    const S theta = S(2) * std::numbers::pi_v<S> * freq_hz / sample_rate_hz;
+    const std::complex<S> w = std::polar(S(1), -theta);
+    const std::complex<S> f = f_.eval_backward(w);
+    S scale = S(0);
+    for (Index i = 0; i < f_.size(); ++i) scale += std::abs(f_[i]);
+    if (std::abs(f) <= S(8) * std::numeric_limits<S>::epsilon() * scale)
+      return make_error(ErrorCode::unstable, "TransferFunction::frequency_response: a pole on the unit circle at f = ",
+                        freq_hz, " Hz: the gain is infinite");
+    const std::complex<S> g = b_.eval_backward(w) * std::polar(S(1), -theta * static_cast<S>(nk_)) / f;
+    if (!is_finite(g.real()) || !is_finite(g.imag()))
+      return make_error(ErrorCode::non_finite, "TransferFunction::frequency_response: the gain at f = ", freq_hz,
+                        " Hz overflows");
+    return g;
   }
 
-  /// |G(e^{jωT})| (NaN on invalid arguments, as `frequency_response`).
-  [[nodiscard]] S magnitude(S freq_hz, S sample_rate_hz) const noexcept {
-    return std::abs(frequency_response(freq_hz, sample_rate_hz));
+  /// |G(e^{jωT})| (errors as `frequency_response`).
+  [[nodiscard]] Result<S> magnitude(S freq_hz, S sample_rate_hz) const noexcept {
+    const auto g = frequency_response(freq_hz, sample_rate_hz);
+    if (!g.ok()) return g.error();
+    return std::abs(*g);
   }
-  /// arg G(e^{jωT}) in radians, wrapped to (−π, π] (NaN on invalid arguments).
-  [[nodiscard]] S phase(S freq_hz, S sample_rate_hz) const noexcept {
-    return std::arg(frequency_response(freq_hz, sample_rate_hz));
+  /// arg G(e^{jωT}) in radians, wrapped to (−π, π] (errors as `frequency_response`).
+  [[nodiscard]] Result<S> phase(S freq_hz, S sample_rate_hz) const noexcept {
+    const auto g = frequency_response(freq_hz, sample_rate_hz);
+    if (!g.ok()) return g.error();
+    return std::arg(*g);
   }
 
  private:

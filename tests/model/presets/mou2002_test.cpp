@@ -124,11 +124,11 @@ TEMPLATE_TEST_CASE("mou2002 gains: DC 23.9 um/V, 50 Hz 11.1 um/V at -15 deg; nk 
   CHECK(dc == Approx(23.9).margin(0.05));
   const auto five = th::faithful_state_space<S>();
   CHECK(double(dc_gain(five).value()) == Approx(dc).epsilon(rel<S>() * 10));  // a delay keeps the DC gain
-  const std::complex<S> g = frequency_response(sys, S(50));
+  const std::complex<S> g = frequency_response(sys, S(50)).value();
   CHECK(double(std::abs(g)) == Approx(11.1).margin(0.05));
   const double deg = std::arg(std::complex<double>(g)) * 180 / std::numbers::pi;
   CHECK(deg == Approx(-15).margin(0.5));
-  const std::complex<S> g5 = frequency_response(five, S(50));
+  const std::complex<S> g5 = frequency_response(five, S(50)).value();
   CHECK(double(std::abs(g5)) == Approx(double(std::abs(g))).epsilon(1e-4));
   const double deg5 = std::arg(std::complex<double>(g5)) * 180 / std::numbers::pi;
   CHECK(deg5 == Approx(deg - 13.5).margin(0.01));  // 3 samples · 360° · 50 Hz / 4000 Hz
