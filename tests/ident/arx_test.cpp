@@ -143,7 +143,7 @@ TEMPLATE_TEST_CASE("The thesis's FIR model (eq. 3.8) is recovered within its sta
   const auto bad = fit_fir<S>(clean, ys, 5, 0, true);
   REQUIRE_FALSE(bad.ok());
   CHECK(bad.error().code == ErrorCode::rank_deficient);
-  CHECK(mentions(bad.error(), "condition number"));
+  CHECK(mentions(bad.error(), "numerical rank"));
 }
 
 TEST_CASE("Reported standard errors match the spread of estimates over noise realisations", "[ident][arx]") {
@@ -261,7 +261,7 @@ TEMPLATE_TEST_CASE("A single-sine input cannot identify ARX(2,3): rank deficienc
   const auto fit = fit_arx<S>(us, ys, {2, 3, 3, true});
   REQUIRE_FALSE(fit.ok());
   CHECK(fit.error().code == ErrorCode::rank_deficient);
-  CHECK(mentions(fit.error(), "condition number"));
+  CHECK(mentions(fit.error(), "numerical rank 5 of 6"));
   CHECK(mentions(fit.error(), "fit_arx"));
   // Two input lags are enough for one sine (and the intercept is a separate direction).
   CHECK(fit_arx<S>(us, ys, {2, 2, 3, true}).ok());

@@ -190,7 +190,7 @@ TEMPLATE_TEST_CASE("Too few rows, a constant or a single-sine input are errors; 
   r = est.solve();
   REQUIRE_FALSE(r.ok());
   CHECK(r.error().code == ErrorCode::rank_deficient);
-  CHECK(mentions(r.error(), "condition number"));
+  CHECK(mentions(r.error(), "numerical rank"));
 
   // After reset the same data give the same fit as a fresh estimator.
   est.reset();

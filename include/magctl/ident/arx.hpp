@@ -43,11 +43,13 @@
 /// names the rank found, p, σ_p/σ_1 and τ, and what to do (more frequencies in the input, lower
 /// orders). Which orders a periodic input supports: a sine spans 2 dimensions of the u lags,
 /// a constant 1 more (the intercept column shares it), so with noisy y the regressor has rank
-/// na + min(nb, 2k + c) (+1 with an intercept and no constant in u) for k sines plus c = 0/1
-/// constants. An identically zero regressor column and a constant input are refused before the
+/// na + min(nb + i, 2k + max(c, i)) for an input of k sines plus c ∈ {0, 1} constants and
+/// i = 1 with an intercept: full rank iff nb ≤ 2k + max(c, i) − i (tests/ident/rank_test.cpp). An identically zero regressor column and a constant input are refused before the
 /// factorisation. A fit whose residual sum of squares on the data is not below Σ y² over the
-/// rows fitted — no better than θ = 0 — is refused too (recomputed from the data, not from the
-/// factor, so rounding cannot hide it).
+/// rows fitted — no better than θ = 0 — is refused too (recomputed from the data in a second
+/// pass, not from the factor, whose ρ² = Σy² − ‖z‖² is below Σy² by construction: a θ̂ blown
+/// up by rounding shows only on the data). With the rank rule in place this is a last line of
+/// defence; `StreamingArx` has no record to recompute it on.
 ///
 /// Warnings (`ArxFit::warnings`, the fit is still returned): fewer than
 /// `arx_rows_per_parameter_warning` = 10 regression rows per parameter (the estimate is then
@@ -178,20 +180,12 @@ template <Scalar S, class Derived>
                       arx_column_name(o, ls.zero_column).view(),
                       ") is identically zero; the data cannot determine its coefficient");
   if (ls.outcome == LsOutcome::rank_deficient)
-    return make_error(ErrorCode::rank_deficient, who, ": the regressor is rank deficient: numerical rank ", ls.rank,
-                      " of ", p, " parameters (smallest/largest singular value of the equilibrated regressor ",
-                      ls.sv_ratio, " <= tolerance max(rows, p)*eps = ", ls.tolerance, "; condition number ",
-                      ls.condition, "); the input does not excite ", p,
-                      " parameters: excite with more frequencies (a sine determines 2 input lags, a constant 1 more) "
-                      "or lower na/nb");
+    return make_error(ErrorCode::rank_deficient, who, ": rank-deficient regressor: numerical rank ", ls.rank, " of ", p,
+                      " (singular value ratio ", ls.sv_ratio, " <= max(rows, p)*eps = ", ls.tolerance,
+                      "); excite more frequencies (a sine fixes 2 u lags, a constant 1) or lower na/nb");
   const S cond = ls.condition;
   const S dof = static_cast<S>(rows - p);
   const S sigma2 = ls.rho * ls.rho / dof;
-  // Σ y² over the rows is ‖[z; ρ]‖²: a fit that does not lower it is no fit (a zero z).
-  const S yy = factor.derived().col(p).head(p + 1).squaredNorm();
-  if (yy > S(0) && !(ls.rho * ls.rho < yy) && ls.theta.cwiseAbs().maxCoeff() > S(0))
-    return make_error(ErrorCode::rank_deficient, who, ": the fit leaves a residual sum of squares ", ls.rho * ls.rho,
-                      " not below sum y^2 = ", yy, " of the zero model; the regressors do not explain y");
 
   ArxFit<S> fit;
   fit.theta = ls.theta;

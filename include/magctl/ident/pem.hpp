@@ -47,6 +47,14 @@
 /// and whitened L-BFGS gets the same quadratic-model steps from NLopt's robust line search.
 /// `NLOPT_LD_SLSQP` (same gradient) and the derivative-free `NLOPT_LN_BOBYQA` are options.
 ///
+/// **Quantisation floor.** Data read from a decimal print (a CSV with 6 significant digits)
+/// carry rounding errors of variance Δ²/12 per sample (Δ the printed step; Sheppard's
+/// correction, Widrow & Kollár, *Quantization Noise*, ch. 4), which reach ε as
+/// V_q = σ_y²‖∇ᵈDA/C‖² + σ_u²‖∇ᵈDB/(CF)‖² (ident/detail/quantisation.hpp derives Δ from the
+/// digits). A near-perfect fit has V ≈ V_q, σ̂ at the rounding level, and a "remaining step"
+/// that measures rounding, not the optimiser; so a cost V ≤ `quantisation_multiple` · V_q
+/// (default 2) also counts as converged, and `PemFit::at_quantisation_floor` says so.
+///
 /// **Stability.** The predictor needs 1/C and 1/F stable; D is kept stable so that C/D is a
 /// stationary noise model (nonstationarity belongs in ∇ᵈ). Every trial θ is checked by the
 /// Schur–Cohn (Jury) step-down test on F, C and D with radius 1 − `stability_margin`; a
@@ -112,6 +120,7 @@
 #include "magctl/ident/detail/pem_initial.hpp"
 #include "magctl/ident/detail/pem_nlopt.hpp"
 #include "magctl/ident/detail/pem_problem.hpp"
+#include "magctl/ident/detail/quantisation.hpp"
 #include "magctl/ident/difference.hpp"
 #include "magctl/ident/pem_types.hpp"
 #include "magctl/ident/poly_model.hpp"
@@ -143,6 +152,9 @@ namespace detail {
   if (!(opt.step_tolerance > 0.0) || !(opt.stall_step_tolerance >= opt.step_tolerance))
     return make_error(ErrorCode::invalid_argument, who, ": step_tolerance = ", opt.step_tolerance,
                       " must be > 0 and stall_step_tolerance = ", opt.stall_step_tolerance, " >= step_tolerance");
+  if (!(opt.quantisation_multiple >= 0.0 && opt.quantisation_multiple < 1e6))
+    return make_error(ErrorCode::invalid_argument, who, ": quantisation_multiple = ", opt.quantisation_multiple,
+                      " must be in [0, 1e6)");
   if (!(opt.stability_margin >= 0.0 && opt.stability_margin < 0.5))
     return make_error(ErrorCode::invalid_argument, who, ": stability_margin = ", opt.stability_margin,
                       " must be in [0, 0.5)");
@@ -197,15 +209,26 @@ template <Scalar S>
 
   PemStop stop = PemStop::initial_optimal;
   int evaluations = 0, iterations = 0, rounds = 0, stalled = 0, rejected = 0;
+  // The decimal rounding of the record (a CSV print) is a noise floor no model goes below.
+  const double var_y = decimal_quantisation_variance(yd), var_u = decimal_quantisation_variance(ud);
+  auto floor_now = [&] { return prediction_error_floor<double>(problem.model(), orders.diff, var_y, var_u, problem.samples()); };
+  bool at_floor = false;
   Result<PemLinearisation<double>> lin = pem_linearise(problem, theta, who);
   if (!lin.ok()) return lin.error();
   while (!(lin->exact || lin->step <= options.step_tolerance)) {
     if (stalled >= 2 && lin->step <= options.stall_step_tolerance) break;
+    if (options.quantisation_multiple > 0.0) {
+      const double q = floor_now();
+      if (q > 0.0 && lin->v <= options.quantisation_multiple * q) {
+        at_floor = true;
+        break;
+      }
+    }
     if (rounds >= options.max_rounds || evaluations >= options.max_evaluations || stalled >= 2)
       return make_error(ErrorCode::not_converged, who, ": no convergence after ", rounds, " rounds and ", evaluations,
                         " evaluations (", to_string(stop), "); cost ", lin->v, ", remaining Gauss-Newton step ",
-                        lin->step, " standard errors (tolerance ", options.step_tolerance, "), Jacobian condition ",
-                        lin->condition);
+                        lin->step, " standard errors (tolerance ", options.step_tolerance, "), quantisation floor ",
+                        floor_now());
     PemRound<Problem> round;
     round.problem = &problem;
     round.theta0 = theta;
@@ -256,6 +279,8 @@ template <Scalar S>
   fit.iterations = iterations;
   fit.rounds = rounds;
   fit.rejected = rejected;
+  fit.quantisation_floor = S(floor_now());
+  fit.at_quantisation_floor = at_floor;
   fit.stop = stop;
   fit.stop_reason = to_string(stop);
 

@@ -89,6 +89,10 @@ struct PemOptions {
   double stall_step_tolerance = 0.1;
   double stability_margin = 1e-6; ///< roots of F, C, D must lie inside radius 1 − margin
   int init_iterations = 20;       ///< Steiglitz–McBride passes of the initial estimate
+  /// A cost V at or below this multiple of the data's quantisation floor V_q (the rounding
+  /// of a decimal print, ident/detail/quantisation.hpp) counts as converged: no model can
+  /// explain less of the data, and the step test is then measuring rounding. 0: off.
+  double quantisation_multiple = 2.0;
 };
 
 /// A fitted prediction-error model.
@@ -115,6 +119,10 @@ struct PemFit {
   int iterations = 0;      ///< accepted steps (evaluations that lowered the cost)
   int rounds = 0;          ///< optimiser runs (whitening rounds)
   int rejected = 0;        ///< trial points rejected (F, C or D unstable, or ε overflowing)
+  S quantisation_floor{};  ///< V_q at θ̂: the cost the decimal rounding of u, y alone causes (0: not decimal)
+  /// Converged by the quantisation rule (cost ≤ quantisation_multiple · V_q) rather than by
+  /// the step test: the data's printed precision, not the optimiser, limits the estimate.
+  bool at_quantisation_floor = false;
   PemStop stop = PemStop::initial_optimal;
   std::string_view stop_reason = to_string(PemStop::initial_optimal);
 };

@@ -73,12 +73,12 @@ template <Scalar T>
   });
   const LsSolution<T> ls = solve_equilibrated<T>(factor, p, x.rows());
   if (ls.outcome == LsOutcome::zero_column)
-    return make_error(ErrorCode::rank_deficient, who, ": the initial-estimate regression has an identically zero column ",
-                      ls.zero_column, "; the data do not determine these orders");
+    return make_error(ErrorCode::rank_deficient, who, ": start regression column ", ls.zero_column,
+                      " is identically zero; the data do not determine these orders");
   if (ls.outcome != LsOutcome::solved)
-    return make_error(ErrorCode::rank_deficient, who, ": the initial-estimate regression is rank deficient (numerical rank ",
-                      ls.rank, " of ", p, ", smallest/largest singular value ", ls.sv_ratio, " <= ", ls.tolerance,
-                      "); the input does not excite these orders: excite with more frequencies or lower the orders");
+    return make_error(ErrorCode::rank_deficient, who, ": rank-deficient start regression: numerical rank ", ls.rank, " of ",
+                      p, " (singular value ratio ", ls.sv_ratio, " <= ", ls.tolerance,
+                      "); excite more frequencies or lower the orders");
   if (!is_finite(ls.theta)) return make_error(ErrorCode::non_finite, who, ": the initial estimate overflowed");
   return ls.theta;
 }

@@ -70,6 +70,8 @@ class PemProblem {
   [[nodiscard]] const Layout& layout() const noexcept { return lay_; }
   [[nodiscard]] const std::vector<T>& w() const noexcept { return w_; }
   [[nodiscard]] const std::vector<T>& eps() const noexcept { return eps_; }
+  /// The polynomials of the last θ evaluated (cost, jacobian_factor).
+  [[nodiscard]] const PolyModel<T>& model() const noexcept { return m_; }
 
   /// Splits θ into the polynomials (leading 1 on A, C, D, F); false if θ holds a non-finite
   /// coefficient.
@@ -231,11 +233,9 @@ template <Scalar T>
                       " has no influence on the prediction errors (a zero Jacobian column); the data do not "
                       "determine it");
   if (ls.outcome == LsOutcome::rank_deficient)
-    return make_error(ErrorCode::rank_deficient, who, ": the prediction-error Jacobian is rank deficient (numerical rank ",
-                      ls.rank, " of ", p, ", smallest/largest singular value ", ls.sv_ratio, " <= max(N, p)*eps = ",
-                      ls.tolerance, "; condition number ", ls.condition,
-                      "); the orders are too high (a pole-zero cancellation) or the input does not excite them: "
-                      "excite with more frequencies or lower the orders");
+    return make_error(ErrorCode::rank_deficient, who, ": rank-deficient Jacobian: numerical rank ", ls.rank, " of ", p,
+                      " (singular value ratio ", ls.sv_ratio, " <= max(N, p)*eps = ", ls.tolerance,
+                      "); orders too high (pole-zero cancellation) or too few input frequencies: lower them");
   lin.condition = ls.condition;
   const T sigma = std::sqrt(lin.sigma2);
   lin.covariance = lin.sigma2 * ls.r_inv * ls.r_inv.transpose();
