@@ -18,6 +18,7 @@ static int g_eigen_assert_failures = 0;
 #include <vector>
 
 #include "magctl/model/analysis.hpp"
+#include "magctl/model/presets/mou2002.hpp"
 
 using namespace magctl;
 
@@ -413,4 +414,79 @@ TEMPLATE_TEST_CASE("poles are the eigenvalues a matrix was built with: A = T dia
   const auto jd = DiscreteStateSpace<S, 3>::make(jordan, Vec<S, 3>::Ones(), RowVec<S, 3>::Ones(), Mat<S, 1, 1>::Zero(),
                                                  S(1)).value();
   CHECK(pole_error(poles(jd), {0.5, 0.5, 0.5}) < (std::is_same_v<S, float> ? 1e-2 : 1e-5));
+}
+
+TEMPLATE_TEST_CASE("observer_design_model: gain, eigenvalues, cond(obsv) (docs/observer.md, erratum 4)",
+                   "[model][analysis][thesis]", float, double) {
+  using S = TestType;
+  namespace th = presets::mou2002;
+  const auto m = th::observer_design_model<S>();
+  // The model the hand derivation below assumes: a11 corrected, a12 and C as printed.
+  const double a11 = 1.2872, a12 = -0.2977, c1 = 2.1628, c2 = -1.9827;
+  CHECK(m.A()(0, 0) == S(a11));
+  CHECK(m.A()(0, 1) == S(a12));
+  CHECK(m.A()(1, 0) == S(1));
+  CHECK(m.A()(1, 1) == S(0));
+  CHECK(m.C()(0, 0) == S(c1));
+  CHECK(m.C()(0, 1) == S(c2));
+  // Its own poles (eigenvalues of A): roots of s² − a11 s − a12, by the quadratic formula.
+  const double disc = std::sqrt(a11 * a11 / 4 + a12);
+  const double l1 = a11 / 2 + disc, l2 = a11 / 2 - disc;
+  CHECK(l1 == Approx(0.984952).margin(1e-6));
+  CHECK(l2 == Approx(0.302248).margin(1e-6));
+  const auto pm = poles(m);
+  CHECK(pole_error(pm, {{l1, 0}, {l2, 0}}) < (std::is_same_v<S, float> ? 1e-5 : 1e-12));
+
+  // The gain for s² + 10 s + 25 by matching coefficients (not Ackermann's formula): A − HC =
+  // [a11 − h1c1, a12 − h1c2; 1 − h2c1, −h2c2] has trace a11 − c1h1 − c2h2 = −10 and determinant
+  // −a12 + c2h1 + (a12c1 − a11c2)h2 = 25, two linear equations in h, solved by Cramer's rule.
+  const double e11 = c1, e12 = c2, r1 = a11 + 10;
+  const double e21 = c2, e22 = a12 * c1 - a11 * c2, r2 = 25 + a12;
+  const double det = e11 * e22 - e12 * e21;
+  const double h1 = (r1 * e22 - e12 * r2) / det, h2 = (e11 * r2 - e21 * r1) / det;
+  CHECK(h1 == Approx(359.60).margin(0.005));  // the value docs/observer.md quotes
+  CHECK(h2 == Approx(386.57).margin(0.005));
+  CHECK(std::abs(359.86 / h1 - 1) == Approx(0.0007).margin(0.00005));  // printed gains: 0.07 % off
+  CHECK(std::abs(386.86 / h2 - 1) == Approx(0.0008).margin(0.00005));
+  // In S, A − HC has trace −10 and determinant 25 up to the rounding of its entries (≈ 800:
+  // the determinant is a difference of products near 6·10⁵), and the library's eigenvalue solver
+  // puts it at the double pole −5 up to √ε ‖A − HC‖_F (a double root moves by the square root).
+  const Vec<S, 2> h{S(h1), S(h2)};
+  const Mat<S, 2, 2> f = m.A() - h * m.C();
+  const double eps = std::numeric_limits<S>::epsilon();
+  const double q11 = double(f(0, 0)), q12 = double(f(0, 1)), q21 = double(f(1, 0)), q22 = double(f(1, 1));
+  CHECK(std::abs(q11 + q22 + 10) <= 8 * eps * (std::abs(q11) + std::abs(q22)));
+  CHECK(std::abs(q11 * q22 - q12 * q21 - 25) <= 8 * eps * (std::abs(q11 * q22) + std::abs(q12 * q21)));
+  const auto closed = ContinuousStateSpace<S, 2>::make(f, m.B(), m.C(), m.D()).value();
+  CHECK(pole_error(poles(closed), {{-5, 0}, {-5, 0}}) < 2 * std::sqrt(eps) * double(f.norm()));
+
+  // The printed gains [359.86; 386.86] (corrected order): eigenvalues −4.9953 ± 0.2856j, from the
+  // quadratic s² − tr s + det of A − H C written out; the library's poles agree.
+  const double p11 = a11 - 359.86 * c1, p12 = a12 - 359.86 * c2, p21 = 1 - 386.86 * c1, p22 = -386.86 * c2;
+  const double tr = p11 + p22, dt = p11 * p22 - p12 * p21;
+  const double im = std::sqrt(dt - tr * tr / 4);  // complex pair: det > tr²/4
+  CHECK(tr / 2 == Approx(-4.995).margin(0.0005));
+  CHECK(im == Approx(0.286).margin(0.0005));
+  const auto printed = ContinuousStateSpace<S, 2>::make(m.A() - th::observer_gain<S>() * m.C(), m.B(), m.C(), m.D()).value();
+  CHECK(pole_error(poles(printed), {{tr / 2, im}, {tr / 2, -im}}) < (std::is_same_v<S, float> ? 0.05 : 1e-6));
+
+  // cond₂ of O = [C; CA] from its 2×2 closed form (s1 s2 = |det O|, s1² + s2² = ‖O‖_F²),
+  // against the library's Jacobi singular values.
+  const auto cond2 = [](double o11, double o12, double o21, double o22) {
+    const double d = std::abs(o11 * o22 - o12 * o21), f = o11 * o11 + o12 * o12 + o21 * o21 + o22 * o22;
+    const double s1 = std::sqrt((f + std::sqrt(f * f - 4 * d * d)) / 2);
+    return std::array<double, 2>{s1 / (d / s1), d / s1};
+  };
+  const auto design = cond2(c1, c2, c1 * a11 + c2, c1 * a12);
+  CHECK(design[0] == Approx(49.3).margin(0.05));   // docs/observer.md, docs/state-space.md
+  CHECK(design[1] == Approx(0.063).margin(0.0005));  // σ_min of O
+  CHECK(double(observability(m).condition_number) == Approx(design[0]).epsilon(std::is_same_v<S, float> ? 1e-4 : 1e-10));
+  const double b0 = 7.56088, rc1 = -7.5816 + b0 * 1.2872, rc2 = 0.2708 - b0 * 0.29768;  // realisation's C
+  const auto realised = cond2(rc1, rc2, rc1 * 1.2872 + rc2, rc1 * -0.29768);
+  CHECK(realised[0] == Approx(52.0).margin(0.05));
+  CHECK(double(observability(th::delay_free_state_space<S>()).condition_number) ==
+        Approx(realised[0]).epsilon(std::is_same_v<S, float> ? 1e-3 : 1e-9));
+  // ‖φ(A)‖_F with φ(A) = A² + 10 A + 25 I (docs/observer.md: ≈ 48).
+  const double f11 = a11 * a11 + a12 + 10 * a11 + 25, f12 = a11 * a12 + 10 * a12, f21 = a11 + 10, f22 = a12 + 25;
+  CHECK(std::sqrt(f11 * f11 + f12 * f12 + f21 * f21 + f22 * f22) == Approx(47.83).margin(0.005));
 }
