@@ -103,19 +103,46 @@ if(MAGCTL_BUILD_CHECKS)
     set_tests_properties(compile_fail_${name} PROPERTIES PASS_REGULAR_EXPRESSION "${expect}")
   endforeach()
 
-  # README's snippet is the first C++ a user copies: it is extracted from README.md, built
-  # as a program, and must run and print what README says.
-  file(READ ${PROJECT_SOURCE_DIR}/README.md readme)
-  string(REGEX MATCH "## Using it[^`]*```cpp\n([^`]*)```" readme_match "${readme}")
-  if(NOT CMAKE_MATCH_1)
-    message(FATAL_ERROR "README.md: no ```cpp block under '## Using it'")
+  # Documented programs compile and run: every ```cpp block of README.md and docs/*.md that
+  # is a whole program (it has `int main(`) is extracted at configure time, built against the
+  # targets a user would link, and run by ctest (docs_<page>_<n>). Fragments (no main) are
+  # compiled by the tests that quote them (tests/control/docs_example_test.cpp).
+  file(GLOB magctl_doc_pages CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/*.md)
+  foreach(page IN ITEMS ${PROJECT_SOURCE_DIR}/README.md ${magctl_doc_pages})
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${page})
+    get_filename_component(page_name ${page} NAME_WE)
+    string(MAKE_C_IDENTIFIER ${page_name} page_id)
+    file(READ ${page} text)
+    string(REGEX MATCHALL "```cpp\n[^`]*```" blocks "${text}")
+    set(n 0)
+    foreach(block IN LISTS blocks)
+      if(NOT block MATCHES "int main\\(")
+        continue()
+      endif()
+      math(EXPR n "${n} + 1")
+      string(REGEX REPLACE "^```cpp\n" "" code "${block}")
+      string(REGEX REPLACE "```$" "" code "${code}")
+      set(target docs_${page_id}_${n})
+      set(opt_in OFF)
+      if(code MATCHES "magctl/ident/pem.hpp|magctl/io/")
+        if(NOT TARGET magctl::nlopt OR NOT TARGET magctl::io)
+          continue()
+        endif()
+        set(opt_in ON)
+      endif()
+      file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/docs_programs/${target}.cpp CONTENT "${code}" @ONLY)
+      add_executable(${target} ${CMAKE_CURRENT_BINARY_DIR}/docs_programs/${target}.cpp)
+      target_link_libraries(${target} PRIVATE magctl::magctl magctl_warnings)
+      if(opt_in)
+        target_link_libraries(${target} PRIVATE magctl::nlopt magctl::io)
+      endif()
+      add_test(NAME ${target} COMMAND ${target} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/docs_programs)
+    endforeach()
+  endforeach()
+  # README's snippet prints what README says it prints.
+  if(TEST docs_README_1)
+    set_tests_properties(docs_README_1 PROPERTIES PASS_REGULAR_EXPRESSION "^stable: 1\n$")
   endif()
-  file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/readme_snippet.cpp CONTENT "${CMAKE_MATCH_1}" @ONLY)
-  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/README.md)
-  add_executable(magctl_readme_snippet ${CMAKE_CURRENT_BINARY_DIR}/readme_snippet.cpp)
-  target_link_libraries(magctl_readme_snippet PRIVATE magctl::magctl magctl_warnings)
-  add_test(NAME readme_snippet COMMAND magctl_readme_snippet)
-  set_tests_properties(readme_snippet PROPERTIES PASS_REGULAR_EXPRESSION "^stable: 1\n$")
 
   # Installing and consuming: find_package from an install prefix, and add_subdirectory.
   add_test(NAME install_and_consume
