@@ -4,16 +4,18 @@
 if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "MAGCTL_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
 endif()
-find_package(nlohmann_json 3 REQUIRED)
+if(NOT TARGET magctl::io OR NOT TARGET magctl::nlopt)
+  message(FATAL_ERROR "MAGCTL_FUZZ needs nlohmann_json (magctl::io) and NLopt (magctl::nlopt)")
+endif()
 
 set(magctl_fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
     -fno-omit-frame-pointer -UNDEBUG)
 
 add_executable(csv-fuzz csv_fuzz.cpp)
-target_link_libraries(csv-fuzz PRIVATE magctl::magctl magctl_warnings)
+target_link_libraries(csv-fuzz PRIVATE magctl::io magctl_warnings)
 
 add_executable(identify-fuzz identify_fuzz.cpp)
-target_link_libraries(identify-fuzz PRIVATE magctl::nlopt nlohmann_json::nlohmann_json magctl_warnings)
+target_link_libraries(identify-fuzz PRIVATE magctl::nlopt magctl::io magctl_warnings)
 
 foreach(t IN ITEMS csv-fuzz identify-fuzz)
   target_compile_options(${t} PRIVATE ${magctl_fuzz_flags})

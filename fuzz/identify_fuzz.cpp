@@ -40,7 +40,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   while (count < flags.size() && !flags[count].empty()) ++count;
   const std::string_view csv(reinterpret_cast<const char*>(data) + 1, size - 1);
 
-  magctl::tools::CsvOptions options;
+  magctl::io::CsvOptions options;
   options.max_rows = 256;
   std::ostringstream out, err;
   const int rc = magctl::tools::run_identify_on_text(std::span(flags.data(), count), csv, out, err, options);

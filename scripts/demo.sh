@@ -5,4 +5,4 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh demo
 cmake --preset default >/dev/null
 cmake --build --preset default --target magctl-walkthrough -j"$(nproc)"
-./build/examples/identify/magctl-walkthrough
+./build/examples/identify/magctl-walkthrough build/walkthrough

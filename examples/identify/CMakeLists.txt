@@ -4,21 +4,23 @@ if(NOT TARGET magctl::nlopt)
   message(WARNING "magctl: NLopt not found; magctl-walkthrough and magctl-identify are not built")
   return()
 endif()
-find_package(nlohmann_json 3 REQUIRED)
+if(NOT TARGET magctl::io)
+  message(WARNING "magctl: nlohmann_json not found; magctl-walkthrough and magctl-identify are not built")
+  return()
+endif()
 
 add_executable(magctl-walkthrough walkthrough.cpp)
 target_link_libraries(magctl-walkthrough PRIVATE magctl::nlopt magctl_warnings)
-# Where the walkthrough writes its CSV files unless given a directory.
-target_compile_definitions(magctl-walkthrough PRIVATE MAGCTL_WALKTHROUGH_DIR="${CMAKE_BINARY_DIR}/walkthrough")
 
 add_executable(magctl-identify identify.cpp)
-target_link_libraries(magctl-identify PRIVATE magctl::nlopt nlohmann_json::nlohmann_json magctl_warnings)
+target_link_libraries(magctl-identify PRIVATE magctl::nlopt magctl::io magctl_warnings)
+# `cmake --install` puts the tools in <prefix>/bin (each tool: one install(TARGETS ... RUNTIME)).
+install(TARGETS magctl-identify RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
-  # In-process tests of run_identify (links nlohmann_json, which tests/ targets do not).
+  # In-process tests of run_identify.
   add_executable(test_examples_identify_app identify_app_test.cpp)
-  target_link_libraries(test_examples_identify_app PRIVATE magctl_catch_main magctl::nlopt
-                        nlohmann_json::nlohmann_json magctl_warnings)
+  target_link_libraries(test_examples_identify_app PRIVATE magctl_catch_main magctl::nlopt magctl::io magctl_warnings)
   add_test(NAME test_examples_identify_app COMMAND test_examples_identify_app)
   # The installed program as a user runs it: exit statuses, messages, the JSON keys.
   add_test(NAME identify_cli

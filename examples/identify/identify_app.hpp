@@ -3,10 +3,13 @@
 /// magctl-identify as a function, so the program (identify.cpp), its tests and its fuzz target
 /// run the same code without a process:
 ///
-///     int run_identify(args, out, err)                  // --data names a file on disk
+///     int run_identify(args, out, err, err_is_terminal)  // --data names a file on disk
 ///     int run_identify_on_text(args, csv_text, out, err) // --data names the text's source
 ///
-/// `args` are the command-line arguments without the program name. The return value is the
+/// `args` are the command-line arguments without the program name; progress lines go to `err`
+/// when `err_is_terminal` or --progress. The CSV is read through io/csv.hpp, selecting the two
+/// columns (only they are held, as double); the JSON model keys are io/model_json.hpp's, so
+/// the --json output loads with `io::load_model`. The return value is the
 /// exit status: 0 success, 1 bad data or identification failure (the message names the file,
 /// and the line and column for CSV errors), 2 usage error (unknown flag, missing or bad value,
 /// orders that do not fit the model). docs/tools.md is the reference and the contract.
@@ -22,6 +25,7 @@
 
 #include <algorithm>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -35,7 +39,6 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../common/csv.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/ident/arx.hpp"
 #include "magctl/ident/difference.hpp"
@@ -43,8 +46,14 @@
 #include "magctl/ident/poly_model.hpp"
 #include "magctl/ident/predict.hpp"
 #include "magctl/ident/quality.hpp"
+#include "magctl/io/csv.hpp"
+#include "magctl/io/model_json.hpp"
 
 namespace magctl::tools {
+
+using io::CsvOptions;
+using io::CsvTable;
+using io::printable;
 
 // ---------------------------------------------------------------------------------------------
 // Command line
@@ -55,7 +64,7 @@ enum ExitStatus : int { exit_ok = 0, exit_failure = 1, exit_usage = 2 };
 /// Largest orders the tool accepts (a `PolyModel` polynomial holds 24 coefficients).
 inline constexpr int max_poly_order = default_max_coeffs - 1;
 inline constexpr int max_nb = default_max_coeffs;
-inline constexpr int max_nk = 100000;
+inline constexpr int max_nk = ident::max_dead_time;
 inline constexpr int max_diff = 2;
 
 /// The parsed command line. Orders are absent unless given.
@@ -68,6 +77,9 @@ struct IdentifyOptions {
   std::string input_col = "u";
   std::string output_col = "y";
   bool select = false;
+  ident::OrderCriterion criterion = ident::OrderCriterion::aic;
+  std::optional<double> fs;  ///< sample rate in Hz (--fs)
+  bool progress = false;
   bool json = false;
   bool help = false;
 };
@@ -84,8 +96,12 @@ inline constexpr std::string_view identify_usage =
     "  --intercept       estimate a constant (the thesis's intercept b)\n"
     "  --input-col NAME  CSV column of the input u (default u)\n"
     "  --output-col NAME CSV column of the output y (default y)\n"
-    "  --select          choose orders by AIC over a grid bounded by the given orders\n"
+    "  --select          choose orders over a grid bounded by the given orders\n"
     "                    (fir/arx: nb, nk and na; armax/oe/bj: the dead time nk)\n"
+    "  --criterion C     with --select: aic (default), bic, or holdout (simulation fit on\n"
+    "                    the last third of the record, models fitted on the first two)\n"
+    "  --fs HZ           sample rate (written as sample_time = 1/HZ seconds)\n"
+    "  --progress        report the steps of the fit on stderr (default when it is a terminal)\n"
     "  --json            print one JSON object instead of the summary\n"
     "  --help            print this text\n"
     "exit status: 0 success, 1 bad data or identification failure, 2 usage error\n";
@@ -103,6 +119,28 @@ inline Result<int> parse_int_flag(std::string_view flag, std::string_view text, 
   if (ec != std::errc() || ptr != last || text.empty())
     return make_error(ErrorCode::invalid_argument, flag, " ", printable(text), ": not an integer");
   return v;
+}
+
+inline Result<double> parse_positive_flag(std::string_view flag, std::string_view text) {
+  double v = 0.0;
+  const char* first = text.data();
+  const char* last = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(first, last, v, std::chars_format::general);
+  if (ec != std::errc() || ptr != last || text.empty() || !std::isfinite(v) || !(v > 0.0))
+    return make_error(ErrorCode::invalid_argument, flag, " ", printable(text), ": must be a positive number");
+  return v;
+}
+
+inline std::optional<ident::OrderCriterion> parse_criterion(std::string_view s) {
+  if (s == "aic") return ident::OrderCriterion::aic;
+  if (s == "bic") return ident::OrderCriterion::bic;
+  if (s == "holdout") return ident::OrderCriterion::validation_fit;
+  return std::nullopt;
+}
+
+/// The --criterion spelling of `c`.
+constexpr std::string_view criterion_name(ident::OrderCriterion c) noexcept {
+  return c == ident::OrderCriterion::validation_fit ? "holdout" : ident::to_string(c);
 }
 
 inline std::optional<ident::ModelKind> parse_model(std::string_view s) {
@@ -150,10 +188,11 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
       arg = arg.substr(0, eq);
     }
     const std::string_view flag = arg;
-    const bool is_switch = flag == "--intercept" || flag == "--select" || flag == "--json";
+    const bool is_switch = flag == "--intercept" || flag == "--select" || flag == "--json" || flag == "--progress";
     const bool takes_value = flag == "--data" || flag == "--model" || flag == "--na" || flag == "--nb" ||
                              flag == "--nc" || flag == "--nd" || flag == "--nf" || flag == "--nk" ||
-                             flag == "--diff" || flag == "--input-col" || flag == "--output-col";
+                             flag == "--diff" || flag == "--input-col" || flag == "--output-col" ||
+                             flag == "--fs" || flag == "--criterion";
     if (!is_switch && !takes_value)
       return make_error(ErrorCode::invalid_argument, "unknown flag '", printable(flag), "'");
     if (std::find(seen.begin(), seen.end(), flag) != seen.end())
@@ -164,6 +203,7 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
       if (flag == "--intercept") o.intercept = true;
       if (flag == "--select") o.select = true;
       if (flag == "--json") o.json = true;
+      if (flag == "--progress") o.progress = true;
       continue;
     }
     std::string_view value;
@@ -185,6 +225,16 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
                           ": expected one of arx, fir, oe, armax, bj");
       o.model = *k;
       have_model = true;
+    } else if (flag == "--fs") {
+      auto v = detail::parse_positive_flag(flag, value);
+      if (!v.ok()) return v.error();
+      o.fs = *v;
+    } else if (flag == "--criterion") {
+      auto c = detail::parse_criterion(value);
+      if (!c)
+        return make_error(ErrorCode::invalid_argument, "--criterion ", printable(value),
+                          ": expected one of aic, bic, holdout");
+      o.criterion = *c;
     } else if (flag == "--input-col" || flag == "--output-col") {
       if (value.empty()) return make_error(ErrorCode::invalid_argument, flag, " needs a column name");
       (flag == "--input-col" ? o.input_col : o.output_col) = std::string(value);
@@ -205,6 +255,8 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
   }
   if (!have_data) return make_error(ErrorCode::invalid_argument, "--data FILE.csv is required");
   if (!have_model) return make_error(ErrorCode::invalid_argument, "--model arx|fir|oe|armax|bj is required");
+  if (std::find(seen.begin(), seen.end(), "--criterion") != seen.end() && !o.select)
+    return make_error(ErrorCode::invalid_argument, "--criterion needs --select");
   if (o.input_col == o.output_col)
     return make_error(ErrorCode::invalid_argument, "--input-col and --output-col both name column '",
                       printable(o.input_col), "'");
@@ -247,6 +299,7 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
 struct IdentifyReport {
   ident::PolyModel<double> model;
   std::vector<double> std_errors;  ///< [a.., b.., c.., d.., f.., intercept?] where available
+  Eigen::MatrixXd covariance;      ///< of the same parameters, where the estimator gives it (else 0 × 0)
   double fit_percent = 0.0;
   double prediction_fit_percent = 0.0;
   double noise_variance = 0.0;
@@ -258,6 +311,7 @@ struct IdentifyReport {
   std::optional<int> iterations; ///< PEM only
   std::string stop_reason;       ///< PEM only
   std::optional<ident::OrderSelection<double>> selection;
+  std::vector<std::string> selection_edges;  ///< orders chosen on the grid's upper edge ("nk = 10")
   std::size_t samples = 0;
   std::vector<std::string> warnings;  ///< printed with the summary, "warnings" in JSON
 };
@@ -265,10 +319,24 @@ struct IdentifyReport {
 /// Condition numbers above this draw a warning (see docs/tools.md, "Warnings").
 inline constexpr double ill_conditioned = 1e4;
 
+/// Progress lines ("magctl-identify: fitting ...") to `out`, when it is set.
+struct Progress {
+  std::ostream* out = nullptr;
+  std::chrono::steady_clock::time_point start = std::chrono::steady_clock::now();
+
+  void say(std::string_view what) const {
+    if (out == nullptr) return;
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    char stamp[32];
+    std::snprintf(stamp, sizeof stamp, "[%7.2f s] ", s);
+    *out << "magctl-identify: " << stamp << what << std::endl;  // flushed: it is read live
+  }
+};
+
 /// Fits the model the options ask for to (u, y) and assesses it. Errors (exit 1) carry the
 /// library's message.
 [[nodiscard]] inline Result<IdentifyReport> identify(const IdentifyOptions& o, std::span<const double> u,
-                                                     std::span<const double> y) {
+                                                     std::span<const double> y, const Progress& progress = {}) {
   using ident::ModelKind;
   IdentifyReport rep;
   rep.samples = u.size();
@@ -303,8 +371,27 @@ inline constexpr double ill_conditioned = 1e4;
       grid.na_min = grid.na_max = na;
       grid.nb_min = grid.nb_max = *o.nb;
     }
-    auto sel = ident::select_arx_orders<double>(ur, yr, grid);
+    ident::OrderSelectionOptions so;
+    so.criterion = o.criterion;
+    const long long count = static_cast<long long>(grid.na_max - grid.na_min + 1) * (grid.nb_max - grid.nb_min + 1) *
+                            (grid.nk_max - grid.nk_min + 1);
+    progress.say("selecting orders: " + std::to_string(count) + " ARX candidates by " +
+                 std::string(detail::criterion_name(o.criterion)));
+    auto sel = ident::select_arx_orders<double>(ur, yr, grid, so);
     if (!sel.ok()) return sel.error();
+    // An order on the grid's upper edge may only be where the search stopped (the lower edges
+    // are the smallest orders there are).
+    const auto& best = sel->best;
+    if (grid.nk_max > grid.nk_min && best.nk == grid.nk_max) rep.selection_edges.push_back("nk = " + std::to_string(best.nk));
+    if (grid.na_max > grid.na_min && best.na == grid.na_max) rep.selection_edges.push_back("na = " + std::to_string(best.na));
+    if (grid.nb_max > grid.nb_min && best.nb == grid.nb_max) rep.selection_edges.push_back("nb = " + std::to_string(best.nb));
+    if (!rep.selection_edges.empty()) {
+      std::string which;
+      for (const auto& e : rep.selection_edges) which += (which.empty() ? "" : ", ") + e;
+      rep.warnings.push_back("the selected " + which +
+                             " lies on the upper edge of the search grid: a larger order may be better; "
+                             "search again with a larger bound");
+    }
     orders.nk = sel->best.nk;
     if (linear) {
       orders.na = sel->best.na;
@@ -313,6 +400,8 @@ inline constexpr double ill_conditioned = 1e4;
     rep.selection = std::move(sel.value());
   }
 
+  progress.say("fitting " + std::string(ident::to_string(o.model)) + " to " + std::to_string(u.size()) + " samples" +
+               (linear ? " (least squares)" : " (prediction-error minimisation)"));
   if (linear) {
     auto fit = o.model == ModelKind::fir ? ident::fit_fir<double>(ur, yr, orders.nb, orders.nk, orders.intercept)
                                          : ident::fit_arx<double>(ur, yr, orders);
@@ -320,6 +409,10 @@ inline constexpr double ill_conditioned = 1e4;
     rep.model = fit->model;
     rep.model.diff = o.diff;
     rep.std_errors.assign(fit->std_errors.data(), fit->std_errors.data() + fit->std_errors.size());
+    [&](const auto& f) {  // ArxFit's covariance, in the ident versions that give it
+      if constexpr (requires { f.covariance; }) rep.covariance = f.covariance;
+    }(*fit);
+    for (const auto& w : fit->warnings) rep.warnings.push_back(w);
     rep.condition_number = fit->condition_number;
     rep.condition_source = "regressor";
   } else {
@@ -336,11 +429,15 @@ inline constexpr double ill_conditioned = 1e4;
     if (!fit.ok()) return fit.error();
     rep.model = fit->model;
     rep.std_errors.assign(fit->std_errors.data(), fit->std_errors.data() + fit->std_errors.size());
+    rep.covariance = fit->covariance;
     rep.condition_number = fit->condition_number;
     rep.condition_source = "Jacobian of the prediction errors at the estimate";
     rep.iterations = fit->iterations;
     rep.stop_reason = std::string(fit->stop_reason);
+    progress.say(std::to_string(fit->iterations) + " iterations, " + std::to_string(fit->evaluations) +
+                 " evaluations: " + rep.stop_reason);
   }
+  progress.say("assessing the model (simulation, prediction, residual tests)");
 
   // Quality. A model whose simulation or predictor diverges (an unstable F or A, a C with
   // roots outside the unit circle) is still reported: the numbers that cannot be computed are
@@ -412,11 +509,36 @@ inline std::string poly_text(const Polynomial<double>& p) {
   return s;
 }
 
-inline std::vector<double> coeffs(const Polynomial<double>& p) {
-  return std::vector<double>(p.coeffs().data(), p.coeffs().data() + p.size());
+inline nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+
+/// The score a candidate is ranked by (smaller is better).
+inline double selection_score(const ident::OrderCandidate<double>& c, ident::OrderCriterion k) {
+  switch (k) {
+    case ident::OrderCriterion::aic: return c.aic;
+    case ident::OrderCriterion::bic: return c.bic;
+    case ident::OrderCriterion::validation_fit: return -c.validation_fit_percent;
+  }
+  return c.aic;
 }
 
-inline nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
+/// "pass (3 of 25 lags outside +-0.0515, 4 allowed)" or "FAIL at lag 7: ..." — the verdict
+/// with the rule that failed and where.
+inline std::string residual_verdict(bool passed, int outside, int lags, int allowed, double bound, double max,
+                                    int worst_lag, double simultaneous_bound) {
+  char text[256];
+  if (passed) {
+    std::snprintf(text, sizeof text, "pass  (%d of %d lags outside +-%.4f, %d allowed; largest |r| = %.4f at lag %d)",
+                  outside, lags, bound, allowed, max, worst_lag);
+  } else if (outside > allowed) {
+    std::snprintf(text, sizeof text,
+                  "FAIL  (%d of %d lags outside +-%.4f, more than the %d chance allows; largest |r| = %.4f at lag %d)",
+                  outside, lags, bound, allowed, max, worst_lag);
+  } else {
+    std::snprintf(text, sizeof text, "FAIL  (lag %d: |r| = %.4f beyond the simultaneous bound %.4f; %d of %d lags outside +-%.4f)",
+                  worst_lag, max, simultaneous_bound, outside, lags, bound);
+  }
+  return text;
+}
 
 }  // namespace detail
 
@@ -432,20 +554,29 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
     const auto& s = *r.selection;
     std::size_t ok = 0;
     for (const auto& c : s.candidates) ok += c.ok ? 1 : 0;
-    out << "order selection by AIC over " << s.candidates.size() << " ARX candidates (" << ok << " fitted): ";
+    const auto crit = s.criterion;
+    out << "order selection by " << detail::criterion_name(crit) << " over " << s.candidates.size() << " ARX candidates ("
+        << ok << " fitted): ";
     out << "na = " << s.best.na << ", nb = " << s.best.nb << ", nk = " << s.best.nk << "\n";
     std::vector<const ident::OrderCandidate<double>*> ranked;
     for (const auto& c : s.candidates)
       if (c.ok) ranked.push_back(&c);
-    std::stable_sort(ranked.begin(), ranked.end(), [](auto* a, auto* b) { return a->aic < b->aic; });
-    out << "  best candidates:   na  nb  nk        AIC   condition\n";
+    std::stable_sort(ranked.begin(), ranked.end(), [&](auto* a, auto* b) {
+      return detail::selection_score(*a, crit) < detail::selection_score(*b, crit);
+    });
+    out << "  best candidates:   na  nb  nk        AIC        BIC  holdout fit  condition\n";
     for (std::size_t i = 0; i < std::min<std::size_t>(5, ranked.size()); ++i) {
-      char line[128];
-      std::snprintf(line, sizeof line, "                    %3d %3d %3d %10.1f %11.3g\n", ranked[i]->orders.na,
-                    ranked[i]->orders.nb, ranked[i]->orders.nk, ranked[i]->aic, ranked[i]->condition_number);
+      char line[160];
+      std::snprintf(line, sizeof line, "                    %3d %3d %3d %10.1f %10.1f %10s %10.3g\n", ranked[i]->orders.na,
+                    ranked[i]->orders.nb, ranked[i]->orders.nk, ranked[i]->aic, ranked[i]->bic,
+                    std::isfinite(ranked[i]->validation_fit_percent)
+                        ? (number(ranked[i]->validation_fit_percent, "%.2f") + " %").c_str()
+                        : "-",
+                    ranked[i]->condition_number);
       out << line;
     }
   }
+  if (o.fs) out << "sample rate " << number(*o.fs) << " Hz (sample time " << number(1.0 / *o.fs) << " s)\n";
   out << "model: " << ident::to_string(o.model) << " (";
   bool first = true;
   auto order = [&](const char* name, int v) {
@@ -507,6 +638,8 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
   out << "noise variance:                       " << number(r.noise_variance) << "\n";
   out << "AIC (N ln V + 2p):                    " << number(r.criteria.aic, "%.2f") << "   (N = " << r.criteria.samples
       << ", p = " << r.criteria.parameters << ", V = " << number(r.criteria.loss) << ")\n";
+  out << "BIC (N ln V + p ln N):                " << number(r.criteria.bic, "%.2f") << "\n";
+  out << "FPE (V (1 + p/N)/(1 - p/N)):          " << number(r.criteria.fpe) << "\n";
   out << "condition number:                     "
       << (r.condition_number ? number(*r.condition_number, "%.4g") + " (" + r.condition_source + ")" : std::string("n/a"))
       << "\n";
@@ -515,36 +648,46 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
   if (r.residuals) {
     const auto& t = *r.residuals;
     out << "residual tests (99 % bounds, lags up to " << t.max_lag << ", N = " << t.samples << "):\n";
-    out << "  whiteness (autocorrelation of e):    " << (t.whiteness_passed ? "pass" : "FAIL") << "  ("
-        << t.whiteness_outside << " of " << t.max_lag << " lags outside +-" << number(t.whiteness_bound, "%.4f") << ", "
-        << t.whiteness_allowed << " allowed)\n";
-    out << "  independence (e vs past u):          " << (t.independence_passed ? "pass" : "FAIL") << "  ("
-        << t.independence_outside << " of " << t.max_lag + 1 << " lags outside +-"
-        << number(t.independence_bound, "%.4f") << ", " << t.independence_allowed << " allowed)\n";
+    out << "  whiteness (autocorrelation of e):    "
+        << detail::residual_verdict(t.whiteness_passed, t.whiteness_outside, t.max_lag, t.whiteness_allowed,
+                                    t.whiteness_bound, t.whiteness_max, t.whiteness_worst_lag,
+                                    t.whiteness_simultaneous_bound)
+        << "\n";
+    out << "  independence (e vs past u):          "
+        << detail::residual_verdict(t.independence_passed, t.independence_outside, t.max_lag + 1, t.independence_allowed,
+                                    t.independence_bound, t.independence_max, t.independence_worst_lag,
+                                    t.independence_simultaneous_bound)
+        << "\n";
   } else {
     out << "residual tests: not run (" << r.residual_error << ")\n";
   }
   for (const auto& w : r.warnings) out << "warning: " << w << "\n";
 }
 
-/// The --json object (the keys of docs/tools.md, "Output").
+/// The identified model as a model file holds it (io/model_json.hpp).
+[[nodiscard]] inline io::IdentifiedModel identified_model(const IdentifyOptions& o, const IdentifyReport& r) {
+  io::IdentifiedModel m;
+  m.model = r.model;
+  m.model.kind = o.model;
+  m.intercept_estimated = o.intercept;
+  if (o.fs) m.sample_time = 1.0 / *o.fs;
+  const auto p = static_cast<std::size_t>(io::parameter_count(m));
+  if (r.std_errors.size() == p) m.std_errors = r.std_errors;
+  if (r.covariance.rows() == Index(p) && r.covariance.cols() == Index(p)) m.covariance = r.covariance;
+  return m;
+}
+
+/// The --json object (the keys of docs/tools.md, "Output"): the model keys of
+/// io::model_to_json, then the fit's statistics.
 [[nodiscard]] inline nlohmann::json report_json(const IdentifyOptions& o, const IdentifyReport& r) {
   using detail::finite_or_null;
-  nlohmann::json j;
-  const auto& m = r.model;
-  j["model"] = std::string(ident::to_string(o.model));
-  j["a"] = detail::coeffs(m.a);
-  j["b"] = detail::coeffs(m.b);
-  j["c"] = detail::coeffs(m.c);
-  j["d"] = detail::coeffs(m.d);
-  j["f"] = detail::coeffs(m.f);
-  j["nk"] = m.nk;
-  j["diff"] = m.diff;
-  j["intercept"] = o.intercept ? finite_or_null(m.intercept) : nlohmann::json();
+  nlohmann::json j = io::model_to_json(identified_model(o, r));
   j["fit_percent"] = finite_or_null(r.fit_percent);
   j["prediction_fit_percent"] = finite_or_null(r.prediction_fit_percent);
   j["noise_variance"] = finite_or_null(r.noise_variance);
   j["aic"] = finite_or_null(r.criteria.aic);
+  j["bic"] = finite_or_null(r.criteria.bic);
+  j["fpe"] = finite_or_null(r.criteria.fpe);
   j["condition_number"] = r.condition_number ? finite_or_null(*r.condition_number) : nlohmann::json();
   j["samples"] = r.samples;
   if (r.residuals) {
@@ -555,7 +698,15 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
                           {"independence_passed", t.independence_passed},
                           {"independence_outside", t.independence_outside},
                           {"whiteness_bound", finite_or_null(t.whiteness_bound)},
-                          {"independence_bound", finite_or_null(t.independence_bound)}};
+                          {"independence_bound", finite_or_null(t.independence_bound)},
+                          {"whiteness_allowed", t.whiteness_allowed},
+                          {"independence_allowed", t.independence_allowed},
+                          {"whiteness_max", finite_or_null(t.whiteness_max)},
+                          {"independence_max", finite_or_null(t.independence_max)},
+                          {"whiteness_worst_lag", t.whiteness_worst_lag},
+                          {"independence_worst_lag", t.independence_worst_lag},
+                          {"whiteness_simultaneous_bound", finite_or_null(t.whiteness_simultaneous_bound)},
+                          {"independence_simultaneous_bound", finite_or_null(t.independence_simultaneous_bound)}};
   } else {
     j["residual_test"] = nullptr;
   }
@@ -565,11 +716,12 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
     j["stop_reason"] = r.stop_reason;
   }
   if (r.selection) {
-    j["selection"] = {{"criterion", "aic"},
+    j["selection"] = {{"criterion", std::string(detail::criterion_name(r.selection->criterion))},
                       {"candidates", r.selection->candidates.size()},
                       {"na", r.selection->best.na},
                       {"nb", r.selection->best.nb},
-                      {"nk", r.selection->best.nk}};
+                      {"nk", r.selection->best.nk},
+                      {"on_grid_edge", r.selection_edges}};
   }
   return j;
 }
@@ -584,22 +736,25 @@ inline void usage_error(std::ostream& err, std::string_view message) {
 }
 
 /// Everything after the arguments are parsed: the columns, the fit, the output.
-inline int run_on_table(const IdentifyOptions& o, const CsvTable& table, std::ostream& out, std::ostream& err) {
-  auto u = column(table, o.input_col);
+inline int run_on_table(const IdentifyOptions& o, const CsvTable& table, std::ostream& out, std::ostream& err,
+                        const Progress& progress) {
+  auto u = io::column(table, o.input_col);
   if (!u.ok()) {
     err << "magctl-identify: " << u.error().what() << "\n";
     return exit_failure;
   }
-  auto y = column(table, o.output_col);
+  auto y = io::column(table, o.output_col);
   if (!y.ok()) {
     err << "magctl-identify: " << y.error().what() << "\n";
     return exit_failure;
   }
-  auto rep = identify(o, *u, *y);
+  progress.say("read " + std::to_string(table.rows()) + " rows of '" + printable(o.input_col) + "' and '" +
+               printable(o.output_col) + "'");
+  auto rep = identify(o, *u, *y, progress);
   if (!rep.ok()) {
     err << "magctl-identify: " << printable(o.data, 160)
         << ": " << table.rows() << " data rows";
-    if (table.rows() > 0) err << " (lines " << table.row_lines.front() << "-" << table.row_lines.back() << ")";
+    if (table.rows() > 0) err << " (lines " << table.first_row_line << "-" << table.last_row_line << ")";
     err << ": " << to_string(rep.error().code) << ": " << rep.error().what() << "\n";
     return exit_failure;
   }
@@ -611,8 +766,15 @@ inline int run_on_table(const IdentifyOptions& o, const CsvTable& table, std::os
   return exit_ok;
 }
 
+/// The CSV reader's options for `o`: only the two columns.
+inline CsvOptions csv_options(const IdentifyOptions& o, CsvOptions base = {}) {
+  base.columns = {o.input_col, o.output_col};
+  return base;
+}
+
 template <class ReadTable>
-int run(std::span<const std::string_view> args, std::ostream& out, std::ostream& err, ReadTable&& read_table) {
+int run(std::span<const std::string_view> args, std::ostream& out, std::ostream& err, bool err_is_terminal,
+        ReadTable&& read_table) {
   auto opts = parse_identify_args(args);
   if (!opts.ok()) {
     usage_error(err, opts.error().what());
@@ -622,27 +784,34 @@ int run(std::span<const std::string_view> args, std::ostream& out, std::ostream&
     out << identify_usage;
     return exit_ok;
   }
+  Progress progress;
+  if (opts->progress || err_is_terminal) progress.out = &err;
+  progress.say("reading " + printable(opts->data, 160));
   auto table = read_table(*opts);
   if (!table.ok()) {
     err << "magctl-identify: " << table.error().what() << "\n";
     return exit_failure;
   }
-  return run_on_table(*opts, *table, out, err);
+  return run_on_table(*opts, *table, out, err, progress);
 }
 
 }  // namespace detail
 
-/// magctl-identify: `args` without the program name; --data is read from disk.
-[[nodiscard]] inline int run_identify(std::span<const std::string_view> args, std::ostream& out, std::ostream& err) {
-  return detail::run(args, out, err, [](const IdentifyOptions& o) { return read_csv(o.data); });
+/// magctl-identify: `args` without the program name; --data is read from disk. Progress lines
+/// go to `err` with --progress, or when `err_is_terminal` (the program passes isatty(2)).
+[[nodiscard]] inline int run_identify(std::span<const std::string_view> args, std::ostream& out, std::ostream& err,
+                                      bool err_is_terminal = false) {
+  return detail::run(args, out, err, err_is_terminal,
+                     [](const IdentifyOptions& o) { return io::read_csv(o.data, detail::csv_options(o)); });
 }
 
 /// As `run_identify`, but the CSV content is `csv_text` (--data only names it in messages).
 /// `options.max_rows` caps the rows read (the fuzz target keeps its inputs cheap with it).
 [[nodiscard]] inline int run_identify_on_text(std::span<const std::string_view> args, std::string_view csv_text,
                                               std::ostream& out, std::ostream& err, const CsvOptions& options = {}) {
-  return detail::run(args, out, err,
-                     [&](const IdentifyOptions& o) { return parse_csv(csv_text, o.data, options); });
+  return detail::run(args, out, err, false, [&](const IdentifyOptions& o) {
+    return io::parse_csv(csv_text, o.data, detail::csv_options(o, options));
+  });
 }
 
 }  // namespace magctl::tools

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "identify_app.hpp"
+#include "magctl/io/model_json.hpp"
 
 using magctl::tools::run_identify;
 using magctl::tools::run_identify_on_text;
@@ -95,13 +96,15 @@ TEST_CASE("identify: --json has exactly the keys of docs/tools.md (and the docum
                                   arx_data(400, 0.01)));
   REQUIRE(j.is_object());
   for (const char* key : {"model", "a", "b", "c", "d", "f", "nk", "intercept", "fit_percent", "prediction_fit_percent",
-                          "noise_variance", "aic", "condition_number"})
+                          "noise_variance", "aic", "bic", "fpe", "condition_number", "sample_time", "std_errors",
+                          "covariance"})
     CHECK(j.contains(key));
   for (const auto& [key, value] : j.items()) {
     const bool design = key == "model" || key == "a" || key == "b" || key == "c" || key == "d" || key == "f" ||
                         key == "nk" || key == "intercept" || key == "fit_percent" ||
                         key == "prediction_fit_percent" || key == "noise_variance" || key == "aic" ||
-                        key == "condition_number";
+                        key == "bic" || key == "fpe" || key == "condition_number" || key == "sample_time" ||
+                        key == "std_errors" || key == "covariance";
     const bool extra = key == "diff" || key == "samples" || key == "residual_test" || key == "warnings";
     INFO(key);
     CHECK((design || extra));
@@ -333,7 +336,7 @@ TEST_CASE("identify: identification failures exit 1 with the library's reason", 
   const auto r = run_text({"--data", "sine.csv", "--model", "fir", "--nb", "3", "--nk", "0"}, to_csv(u, y));
   CHECK(r.status == 1);
   CHECK(contains(r.err, "sine.csv: 400 data rows (lines 2-401): rank deficient"));
-  CHECK(contains(r.err, "condition number"));
+  CHECK(contains(r.err, "numerical rank 2 of 3"));  // a sine fixes two lags of u
 }
 
 TEST_CASE("identify: run_identify reads --data from disk", "[examples][identify]") {
@@ -355,4 +358,175 @@ TEST_CASE("identify: run_identify reads --data from disk", "[examples][identify]
   const std::vector<std::string_view> missing = {"--data", "no_such_file.csv", "--model", "fir", "--nb", "1", "--nk", "0"};
   CHECK(run_identify(missing, out2, err2) == 1);
   CHECK(contains(err2.str(), "no_such_file.csv: cannot open for reading"));
+}
+
+TEST_CASE("identify: --fs writes sample_time; the JSON output is a model file", "[examples][identify]") {
+  const auto r = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--fs", "4000",
+                           "--json"},
+                          arx_data(400, 0.05));
+  const auto j = json_of(r);
+  CHECK(j["sample_time"].get<double>() == 1.0 / 4000.0);
+  // What the tool writes, io::parse_model_json reads back to the same bits.
+  auto m = magctl::io::parse_model_json(r.out, "out.json");
+  REQUIRE(m.ok());
+  CHECK(m->model.kind == magctl::ident::ModelKind::arx);
+  CHECK(m->model.a[1] == j["a"][1].get<double>());
+  CHECK(m->model.b[1] == j["b"][1].get<double>());
+  CHECK(m->sample_time == 1.0 / 4000.0);
+  CHECK(m->std_errors.size() == 4);
+
+  const auto s = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--fs", "4000"},
+                          arx_data(400, 0.05));
+  CHECK(contains(s.out, "sample rate 4000 Hz (sample time 0.00025 s)"));
+  for (const char* bad : {"0", "-4000", "abc", "inf", "nan", "1e999"}) {
+    const auto b = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--fs", bad},
+                            "u,y\n");
+    INFO(bad);
+    CHECK(b.status == 2);
+    CHECK(contains(b.err, "--fs " + std::string(bad) + ": must be a positive number"));
+  }
+  const auto none = json_of(run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--json"},
+                                     arx_data(400, 0.05)));
+  CHECK(none["sample_time"].is_null());
+}
+
+TEST_CASE("identify: standard errors, BIC and FPE agree with their formulas", "[examples][identify]") {
+  const std::size_t n = 4000;
+  const auto j = json_of(run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--json"},
+                                  arx_data(n, 0.05)));
+  REQUIRE(j["std_errors"].size() == 4);  // [a1, a2, b0, b1]
+  // b0 multiplies u(t-2), which is uncorrelated with the other regressors y(t-1), y(t-2),
+  // u(t-3) (y(t-1) depends on u(t-3) and older): its variance is sigma_e^2 / (N var u), with
+  // sigma_e^2 = 0.05^2/3 and var u = 1/3: sd = 0.05/sqrt(N) = 7.9e-4 (N = 4000, within 10 %).
+  CHECK(j["std_errors"][2].get<double>() == Approx(0.05 / std::sqrt(double(n))).epsilon(0.1));
+  for (const auto& se : j["std_errors"]) CHECK(se.get<double>() > 0.0);
+  // Ljung (1999) §16.4 with V = (1/N) sum e^2 and p = 4: AIC = N ln V + 2p, BIC = N ln V + p ln N,
+  // FPE = V (1 + p/N)/(1 - p/N); V recovered from AIC.
+  const double aic = j["aic"], bic = j["bic"], fpe = j["fpe"], N = double(n), p = 4.0;
+  CHECK(bic - aic == Approx(p * (std::log(N) - 2.0)).epsilon(1e-9));
+  const double v = std::exp((aic - 2.0 * p) / N);
+  CHECK(fpe == Approx(v * (1.0 + p / N) / (1.0 - p / N)).epsilon(1e-9));
+  // V ≈ sigma_e^2 = 8.3e-4.
+  CHECK(v == Approx(0.05 * 0.05 / 3.0).epsilon(0.1));
+
+  const auto s = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2"}, arx_data(n, 0.05));
+  CHECK(contains(s.out, "BIC (N ln V + p ln N):"));
+  CHECK(contains(s.out, "FPE (V (1 + p/N)/(1 - p/N)):"));
+}
+
+TEST_CASE("identify: a prediction-error fit writes its covariance", "[examples][identify]") {
+  // The output-error data of the test above: y = (1 + 0.5 q^-1)/(1 - 0.8 q^-1) u(t-1) + 0.1 e.
+  Lcg g{11};
+  std::vector<double> u(3000), y(3000);
+  double x_prev = 0.0;
+  for (std::size_t t = 0; t < u.size(); ++t) {
+    u[t] = g.next();
+    const double x = 0.8 * x_prev + (t >= 1 ? u[t - 1] : 0.0) + (t >= 2 ? 0.5 * u[t - 2] : 0.0);
+    x_prev = x;
+    y[t] = x + 0.1 * g.next();
+  }
+  const auto j = json_of(
+      run_text({"--data", "oe.csv", "--model", "oe", "--nb", "2", "--nf", "1", "--nk", "1", "--json"}, to_csv(u, y)));
+  REQUIRE(j["covariance"].size() == 3);  // [b0, b1, f1]
+  REQUIRE(j["std_errors"].size() == 3);
+  for (int r = 0; r < 3; ++r) {
+    REQUIRE(j["covariance"][r].size() == 3);
+    // The standard errors are the square roots of the covariance's diagonal; it is symmetric.
+    CHECK(std::sqrt(j["covariance"][r][r].get<double>()) == Approx(j["std_errors"][r].get<double>()).epsilon(1e-12));
+    for (int c = 0; c < 3; ++c)
+      CHECK(j["covariance"][r][c].get<double>() == Approx(j["covariance"][c][r].get<double>()).epsilon(1e-9).margin(1e-15));
+  }
+  // The estimates lie within 5 standard errors of the truth (b0 = 1, b1 = 0.5, f1 = -0.8).
+  CHECK(std::abs(j["b"][0].get<double>() - 1.0) < 5 * j["std_errors"][0].get<double>());
+  CHECK(std::abs(j["b"][1].get<double>() - 0.5) < 5 * j["std_errors"][1].get<double>());
+  CHECK(std::abs(j["f"][1].get<double>() + 0.8) < 5 * j["std_errors"][2].get<double>());
+}
+
+TEST_CASE("identify: a failed residual test names the rule and the lag", "[examples][identify]") {
+  // y(t) = u(t-1) + e(t) + 0.9 e(t-1): a FIR fit leaves the MA(1) noise, whose lag-1
+  // autocorrelation is 0.9/(1 + 0.81) = 0.497 (sd ≈ 1/sqrt N = 0.022 at N = 2000), far beyond
+  // the simultaneous 99 % bound (≈ 3.5/sqrt N = 0.08); the other lags are 0.
+  Lcg g{5};
+  std::vector<double> u(2000), y(2000);
+  double e_prev = 0.0;
+  for (std::size_t t = 0; t < u.size(); ++t) {
+    u[t] = g.next();
+    const double e = 0.1 * g.next();
+    y[t] = (t >= 1 ? u[t - 1] : 0.0) + e + 0.9 * e_prev;
+    e_prev = e;
+  }
+  const std::vector<std::string_view> args = {"--data", "ma.csv", "--model", "fir", "--nb", "1", "--nk", "1"};
+  auto json_args = args;
+  json_args.push_back("--json");
+  const auto j = json_of(run_text(json_args, to_csv(u, y)));
+  const auto& t = j["residual_test"];
+  CHECK(t["whiteness_passed"] == false);
+  CHECK(t["whiteness_worst_lag"] == 1);
+  CHECK(t["whiteness_max"].get<double>() == Approx(0.497).margin(0.08));
+  CHECK(t["whiteness_max"].get<double>() > t["whiteness_simultaneous_bound"].get<double>());
+  CHECK(t["independence_passed"] == true);
+  const auto s = run_text(args, to_csv(u, y));
+  CHECK(contains(s.out, "whiteness (autocorrelation of e):    FAIL"));
+  CHECK(contains(s.out, "at lag 1"));
+}
+
+TEST_CASE("identify: --criterion chooses the selection's score; an order on the grid's edge is noted",
+          "[examples][identify]") {
+  const auto data = arx_data_and_fit(3000, 0.05);
+  for (const char* criterion : {"aic", "bic", "holdout"}) {
+    const auto j = json_of(run_text({"--data", "arx.csv", "--model", "arx", "--na", "3", "--nb", "3", "--nk", "4",
+                                     "--select", "--criterion", criterion, "--json"},
+                                    data.csv));
+    INFO(criterion);
+    CHECK(j["selection"]["criterion"] == criterion);
+    // Every criterion finds a model covering the true lags (y: 1..2, u: 2..3; see the test above).
+    const int na = j["selection"]["na"], nb = j["selection"]["nb"], nk = j["selection"]["nk"];
+    CHECK(na >= 2);
+    CHECK(nk <= 2);
+    CHECK(nk + nb - 1 >= 3);
+  }
+  // The true dead time is 2: a grid that stops at nk = 1 chooses its edge, and says so.
+  const auto j = json_of(run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "1",
+                                   "--select", "--json"},
+                                  data.csv));
+  CHECK(j["selection"]["nk"] == 1);
+  // na = 2 and nb = 2 are the true orders and the bounds: on the edge too.
+  CHECK(j["selection"]["on_grid_edge"] == nlohmann::json::array({"nk = 1", "na = 2", "nb = 2"}));
+  REQUIRE(j.contains("warnings"));
+  CHECK(contains(j["warnings"].dump(), "upper edge of the search grid"));
+
+  const auto no_select = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "1",
+                                   "--criterion", "bic"},
+                                  data.csv);
+  CHECK(no_select.status == 2);
+  CHECK(contains(no_select.err, "--criterion needs --select"));
+  const auto bad = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "1", "--select",
+                             "--criterion", "mdl"},
+                            data.csv);
+  CHECK(bad.status == 2);
+  CHECK(contains(bad.err, "--criterion mdl: expected one of aic, bic, holdout"));
+}
+
+TEST_CASE("identify: --progress reports the steps on stderr", "[examples][identify]") {
+  const auto r = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--progress"},
+                          arx_data(400, 0.05));
+  REQUIRE(r.status == 0);
+  CHECK(contains(r.err, "magctl-identify: ["));
+  CHECK(contains(r.err, "read 400 rows of 'u' and 'y'"));
+  CHECK(contains(r.err, "fitting arx to 400 samples (least squares)"));
+  CHECK(contains(r.out, "model: arx"));
+}
+
+TEST_CASE("identify: only the two columns are parsed; the others may hold anything", "[examples][identify]") {
+  std::string csv = "t,note,u,y\n";
+  const std::string data = arx_data(300, 0.0);
+  std::size_t pos = data.find('\n') + 1, row = 0;
+  while (pos < data.size()) {
+    const std::size_t nl = data.find('\n', pos);
+    csv += std::to_string(row++) + ",n/a," + data.substr(pos, nl - pos) + "\n";
+    pos = nl + 1;
+  }
+  const auto j = json_of(run_text({"--data", "wide.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--json"}, csv));
+  CHECK(j["a"][1].get<double>() == Approx(-1.5).margin(1e-8));
+  CHECK(j["samples"] == 300);
 }

@@ -56,7 +56,8 @@ if(NOT RUN_FAILED)
   if(NOT type STREQUAL "OBJECT")
     fail("--json output is not one JSON object: ${jerr}\n${OUT}")
   else()
-    foreach(key model a b c d f nk intercept fit_percent prediction_fit_percent noise_variance aic condition_number)
+    foreach(key model a b c d f nk intercept fit_percent prediction_fit_percent noise_variance aic bic fpe
+                condition_number sample_time std_errors covariance)
       string(JSON ignored ERROR_VARIABLE jerr GET "${OUT}" ${key})
       if(jerr)
         fail("--json has no key '${key}'")
@@ -105,6 +106,35 @@ if(NOT RUN_FAILED)
     if(aic GREATER -100)
       fail("aic = ${aic}, expected N ln V + 2p ≈ 400 ln(0.67) + 4 ≈ -156")
     endif()
+    # BIC − AIC = p (ln N − 2) = 2 (ln 400 − 2) = 7.98 > 0 (CMake has no floating-point
+    # arithmetic: the exact relation is checked by identify_app_test).
+    string(JSON bic GET "${OUT}" bic)
+    if(NOT bic GREATER aic)
+      fail("bic = ${bic}, expected aic + 7.98 = ${aic} + 7.98")
+    endif()
+    # Standard errors of b0, b1 ≈ sqrt(var e / (N var u)) ≈ 0.0014 (header comment).
+    string(JSON se_len LENGTH "${OUT}" std_errors)
+    string(JSON se0 GET "${OUT}" std_errors 0)
+    if(NOT se_len EQUAL 2 OR se0 LESS 0.0009 OR se0 GREATER 0.002)
+      fail("std_errors has ${se_len} values, the first ${se0}; expected 2, about 0.0014")
+    endif()
+    string(JSON ts_type TYPE "${OUT}" sample_time)
+    if(NOT ts_type STREQUAL "NULL")
+      fail("sample_time is ${ts_type} without --fs, expected null")
+    endif()
+  endif()
+endif()
+
+# --- --fs: the sample time in the JSON; --progress: the steps on stderr -------------------------
+run(0 --data ${good} --model fir --nb 2 --nk 0 --fs 4000 --json --progress)
+if(NOT RUN_FAILED)
+  string(JSON ts GET "${OUT}" sample_time)
+  if(NOT ts EQUAL 0.00025)
+    fail("sample_time = ${ts} with --fs 4000, expected 0.00025")
+  endif()
+  string(FIND "${ERR}" "fitting fir to 400 samples" at)
+  if(at LESS 0)
+    fail("--progress wrote no progress to stderr: ${ERR}")
   endif()
 endif()
 
@@ -143,7 +173,11 @@ foreach(case
     "--data;${good};--model;fir;--nb;2;--nk;0;--json=yes"
     "--data;${good};--model;fir;--nb;2;--nb;3;--nk;0"
     "--data;${good};--model;fir;--nb;2;--nk;0;extra"
-    "--data;${good};--model;oe;--nb;2;--nk;0;--diff;9")
+    "--data;${good};--model;oe;--nb;2;--nk;0;--diff;9"
+    "--data;${good};--model;fir;--nb;2;--nk;0;--fs;0"
+    "--data;${good};--model;fir;--nb;2;--nk;0;--fs;fast"
+    "--data;${good};--model;fir;--nb;2;--nk;0;--criterion;bic"
+    "--data;${good};--model;fir;--nb;2;--nk;0;--select;--criterion;mdl")
   run(2 ${case})
   string(FIND "${ERR}" "usage: magctl-identify" at)
   if(at LESS 0)

@@ -11,7 +11,7 @@
 // The noise levels, the AR coefficient 0.6 and the dither are this walkthrough's choices
 // (the thesis reports none of them). Deterministic: fixed seed, own Gaussian generator.
 //
-// Usage: magctl-walkthrough [OUTPUT_DIR]   (CSV files; default: <build>/walkthrough)
+// Usage: magctl-walkthrough [OUTPUT_DIR]   (where the CSV files go; default: the current directory)
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -31,10 +31,6 @@
 #include "magctl/ident/quality.hpp"
 #include "magctl/model/polynomial.hpp"
 #include "magctl/model/transfer_function.hpp"
-
-#ifndef MAGCTL_WALKTHROUGH_DIR
-#define MAGCTL_WALKTHROUGH_DIR "walkthrough"
-#endif
 
 namespace {
 
@@ -253,7 +249,7 @@ void print_table(const std::vector<Row>& rows) {
 
 int main(int argc, char** argv) {
   namespace ident = magctl::ident;
-  const std::filesystem::path out_dir = argc > 1 ? argv[1] : MAGCTL_WALKTHROUGH_DIR;
+  const std::filesystem::path out_dir = argc > 1 ? std::filesystem::path(argv[1]) : std::filesystem::path(".");
 
   std::printf("magctl identification walkthrough: Mou (2002), chapter III, read with the errata listed at the end\n");
   std::printf("%zu samples at %.0f Hz (%.0f s), seed %llu; input eq. 3.7: u = 2 sin(2 pi 40 t) + sin(2 pi 60 t + pi/3) V\n\n",

@@ -189,7 +189,7 @@ TEST_CASE("model JSON: malformed models are refused naming the JSON location", "
   CHECK(refusal(with("/c/0", 2.0)) == "m.json: /c/0: the leading coefficient of a monic polynomial must be 1");
   CHECK(refusal(with("/a", json::array({1.0, 0.5}))) == "m.json: /a: a bj model has no A polynomial: expected [1.0]");
   CHECK(refusal(with("/b", std::vector<double>(25, 1.0))).rfind("m.json: /b: 25 coefficients; a model polynomial holds at most 24", 0) == 0);
-  CHECK(refusal(with("/nk", -1)) == "m.json: /nk: must be an integer in [0, 1000000]");
+  CHECK(refusal(with("/nk", -1)) == "m.json: /nk: must be an integer in [0, " + std::to_string(magctl::ident::max_dead_time) + "]");
   CHECK(refusal(with("/nk", 1.5)) == "m.json: /nk: expected an integer, got a fraction");
   CHECK(refusal(with("/nk", true)) == "m.json: /nk: expected an integer, got boolean");
   CHECK(refusal(with("/diff", 3)) == "m.json: /diff: must be an integer in [0, 2]");

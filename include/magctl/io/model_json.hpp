@@ -15,7 +15,7 @@
 /// |--------------|-------------------------------|------------------------------------------------|
 /// | model        | "fir" "arx" "armax" "oe" "bj" | `ident::ModelKind`                             |
 /// | a b c d f    | arrays of numbers             | A, B, C, D, F coefficients, leading first; A, C, D, F monic ([1.0] when the kind has no such polynomial) |
-/// | nk           | integer ≥ 0                   | dead time in samples                           |
+/// | nk           | integer 0..ident::max_dead_time | dead time in samples                         |
 /// | diff         | integer 0..2                  | differencing order d (ARIMAX)                  |
 /// | intercept    | number or null                | the estimated constant; null: not estimated    |
 /// | sample_time  | number > 0 or null (optional) | seconds per sample; null or absent: unknown    |
@@ -50,8 +50,6 @@
 
 namespace magctl::io {
 
-/// Largest dead time a model file may hold (samples).
-inline constexpr int max_model_nk = 1000000;
 /// Largest differencing order a model file may hold.
 inline constexpr int max_model_diff = 2;
 
@@ -272,7 +270,7 @@ struct SyntaxCheck final : nlohmann::json_sax<nlohmann::json> {
 
   auto nk = in.member(j, "nk", true);
   if (!nk.ok()) return nk.error();
-  auto nkv = in.integer(**nk, "/nk", 0, max_model_nk);
+  auto nkv = in.integer(**nk, "/nk", 0, ident::max_dead_time);
   if (!nkv.ok()) return nkv.error();
   m.nk = *nkv;
   auto diff = in.member(j, "diff", true);
