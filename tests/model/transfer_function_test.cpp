@@ -8,6 +8,9 @@
 #include <string>
 #include <vector>
 
+#include "magctl/control/error_feedback.hpp"
+#include "magctl/control/pid.hpp"
+#include "magctl/control/pid_incremental.hpp"
 #include "magctl/core/concepts.hpp"
 #include "magctl/model/transfer_function.hpp"
 
@@ -272,6 +275,20 @@ TEMPLATE_TEST_CASE("The thesis's model read as discrete time (docs/thesis.md, co
   CHECK(std::arg(expected_3) * deg == Approx(-28.35).margin(0.005));
   CHECK(double(std::arg(g_3)) * deg == Approx(std::arg(expected_3) * deg).margin(std::is_same_v<S, float> ? 1e-3 : 1e-9));
   CHECK(double(g3.phase(S(freq), S(fs)).value()) == Approx(double(std::arg(g_3))).margin(1e-6));
+  // The other points docs/model.md quotes (fs = 4 kHz, nk = 0): gain in µm/V, phase in degrees,
+  // to the digits printed there; the written-out rational function and the model agree.
+  struct Point {
+    double hz, gain, gain_margin, deg;
+  };
+  for (const Point& pt : {Point{10, 18.15, 0.005, -22.2}, Point{40, 11.48, 0.005, -17.0}, Point{50, 11.0841, 0.00005, -14.85},
+                          Point{60, 10.85, 0.005, -13.3}, Point{100, 10.46, 0.005, -10.5}, Point{1000, 7.17, 0.005, -15.3}}) {
+    INFO(pt.hz << " Hz");
+    const auto ref = rational({7.56088, -7.5816, 0.2708}, {1, -1.2872, 0.29768}, 0, 2 * std::numbers::pi * pt.hz / fs);
+    CHECK(std::abs(ref) == Approx(pt.gain).margin(pt.gain_margin));
+    CHECK(std::arg(ref) * deg == Approx(pt.deg).margin(pt.hz == 50 ? 0.005 : 0.05));
+    CHECK(double(g0.magnitude(S(pt.hz), S(fs)).value()) == Approx(std::abs(ref)).epsilon(std::is_same_v<S, float> ? 1e-5 : 1e-12));
+    CHECK(double(g0.phase(S(pt.hz), S(fs)).value()) == Approx(std::arg(ref)).margin(std::is_same_v<S, float> ? 1e-5 : 1e-12));
+  }
   // At Nyquist q⁻¹ = −1: B(−1)/F(−1) = 15.41328 / 2.58488 ≈ 5.96 µm/V (docs/thesis.md, correction 10's 6.0).
   const double nyq = (7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768);
   CHECK(double(g0.magnitude(S(fs / 2), S(fs)).value()) == Approx(nyq).epsilon(1e-5));
@@ -300,6 +317,17 @@ TEMPLATE_TEST_CASE("The thesis's model read as discrete time (docs/thesis.md, co
   CHECK(z[1] == Approx((7.5816 + dz) / (2 * 7.56088)).epsilon(e));
   CHECK(z[1] == Approx(0.966).margin(5e-4));  // the near pole–zero pair of erratum 4
   CHECK(g0.is_stable());
+  // The digits docs/model.md's table prints, from the closed forms above.
+  CHECK((1.2872 + dp) / 2 == Approx(0.984981).margin(5e-7));
+  CHECK((1.2872 - dp) / 2 == Approx(0.302219).margin(5e-7));
+  CHECK((7.5816 + dz) / (2 * 7.56088) == Approx(0.965650).margin(5e-7));
+  CHECK((7.5816 - dz) / (2 * 7.56088) == Approx(0.037090).margin(5e-7));
+  CHECK(7.56088 - 7.5816 + 0.2708 == Approx(0.25008).margin(1e-12));
+  CHECK(1 - 1.2872 + 0.29768 == Approx(0.01048).margin(1e-12));
+  CHECK(7.56088 + 7.5816 + 0.2708 == Approx(15.41328).margin(1e-12));
+  CHECK(1 + 1.2872 + 0.29768 == Approx(2.58488).margin(1e-12));
+  CHECK(nyq == Approx(5.9629).margin(5e-5));
+  CHECK(theta == Approx(0.0785).margin(5e-5));
 }
 
 TEMPLATE_TEST_CASE("dc_gain refuses a pole at z = 1", "[model][tf]", float, double) {
@@ -420,4 +448,67 @@ TEMPLATE_TEST_CASE("MaxDelay = 0 holds no delay line and refuses nk = 1", "[mode
     CHECK(g.step(S(1)) == Approx(y).epsilon(1e-6));
   }
   CHECK(y == Approx(1.5 / 0.75).epsilon(1e-6));
+}
+
+TEMPLATE_TEST_CASE("The thesis's plant and PID with a one-sample delay: error peaks at 44.1 um (positional), 53.9 um "
+                   "(incremental) (docs/control.md)",
+                   "[model][tf][thesis]", double) {
+  using S = TestType;
+  // Loop (docs/control.md, "one sample in the loop"): u(k) from e(k) = r(k) − y(k) acts from the
+  // next sample; r = 30 sin(2π·50 t) µm at 4 kHz; Kp = 0.45, Ki = 0, Kd = 1e−5; u clamped to ±4 V.
+  // The loop is unstable (closed-loop pole 3.51): it bangs between the limits. Peak |e| over
+  // 2 … 2.2 s. The library (TransferFunction + the two PID forms) against the loop written out
+  // (the plant's difference equation and msmc.c's K0, K1, K2), in double.
+  constexpr int settle = 8000, measure = 800;
+  const double T = 1.0 / 4000, kp = 0.45, kd = 1e-5;
+  const auto reference = [T](int k) { return 30 * std::sin(2 * std::numbers::pi * 50 * T * k); };
+  const auto written_out = [&](bool incremental) {
+    const double k0 = kp + kd / T, k1 = -kp - 2 * kd / T, k2 = kd / T;
+    double u1 = 0, e1 = 0, e2 = 0, y = 0, y1 = 0, y2 = 0, uu1 = 0, uu2 = 0, peak = 0;
+    for (int k = 0; k < settle + measure; ++k) {
+      const double e = reference(k) - y;
+      double u = incremental ? u1 + k0 * e + k1 * e1 + k2 * e2 : kp * e + kd * (e - e1) / T;
+      u = std::clamp(u, -4.0, 4.0);
+      e2 = e1;
+      e1 = e;
+      u1 = u;
+      if (k >= settle) peak = std::max(peak, std::abs(e));
+      const double yn = 1.2872 * y1 - 0.29768 * y2 + 7.56088 * u - 7.5816 * uu1 + 0.2708 * uu2;
+      y2 = y1;
+      y1 = yn;
+      uu2 = uu1;
+      uu1 = u;
+      y = yn;
+    }
+    return peak;
+  };
+  const auto library = [&](auto controller) {
+    auto plant = TransferFunction<S>::make(poly<S>({S(7.56088), S(-7.5816), S(0.2708)}),
+                                           poly<S>({S(1), S(-1.2872), S(0.29768)}), 0)
+                     .value();
+    S y = 0;
+    double peak = 0;
+    int saturated = 0;
+    for (int k = 0; k < settle + measure; ++k) {
+      const S r = S(reference(k));
+      const S u = controller.step(r, y);
+      if (k >= settle) {
+        peak = std::max(peak, std::abs(double(r - y)));
+        saturated += std::abs(u) == S(4) ? 1 : 0;
+      }
+      y = plant.step(u);
+    }
+    CHECK(saturated > measure / 2);  // bang-bang
+    return peak;
+  };
+  const Limits<S> volts{S(-4), S(4)};
+  const double inc = library(
+      make_error_feedback(IncrementalPid<S>::make({.kp = S(kp), .ki = 0, .kd = S(kd), .sample_time = S(T)}), volts)
+          .value());
+  const double pos =
+      library(make_error_feedback(Pid<S>::make({.kp = S(kp), .ki = 0, .kd = S(kd), .sample_time = S(T)}), volts).value());
+  CHECK(written_out(true) == Approx(53.9).margin(0.05));
+  CHECK(written_out(false) == Approx(44.1).margin(0.05));
+  CHECK(inc == Approx(written_out(true)).margin(1e-3));
+  CHECK(pos == Approx(written_out(false)).margin(1e-3));
 }
