@@ -19,6 +19,13 @@
 /// parameters a good share of the time (Ljung 1999 §16.4); BIC's ln N penalty is consistent.
 /// Ties go to the candidate met first (smaller na, then nb, then nk).
 ///
+/// **Grid edge.** A winner at the largest value searched in some order (or at the smallest,
+/// when that is above the natural minimum na = 0, nb = 1, nk = 0) may only be the best of a
+/// grid that stops too early: `OrderSelection::on_grid_edge` is then set and `edge` names the
+/// order(s) — widen the grid in that direction and select again. Orders the grid does not
+/// vary (min = max) are not edges. The PEM counterpart is `select_pem_orders`
+/// (ident/pem_order_selection.hpp).
+///
 /// Cost: G candidates, each one `fit_arx` (O(N·p²)) and one or two prediction/simulation
 /// passes (O(N·p)); allocates O(N + G).
 ///
@@ -29,6 +36,7 @@
 #include <cstdint>
 #include <limits>
 #include <span>
+#include <string>
 #include <string_view>
 #include <type_traits>
 #include <vector>
@@ -100,7 +108,22 @@ struct OrderSelection {
   std::vector<OrderCandidate<S>> candidates;
   Index estimation_samples = 0;  ///< samples the models were fitted on
   Index scoring_start = 0;       ///< first row scored: T0 (aic/bic) or the validation start
+  bool on_grid_edge = false;     ///< the winner lies on the edge of the grid (file comment)
+  std::string edge;              ///< e.g. "na = 4 is the largest searched"; empty if not on an edge
 };
+
+namespace detail {
+/// Appends "name = v is the largest (smallest) searched" to `out` when v is on the edge of
+/// [lo, hi] (the lower edge only above `natural_min`); true if it is.
+inline bool note_edge(std::string& out, const char* name, int v, int lo, int hi, int natural_min) {
+  if (lo == hi) return false;
+  const bool top = v == hi, bottom = v == lo && lo > natural_min;
+  if (!top && !bottom) return false;
+  if (!out.empty()) out += "; ";
+  out += std::string(name) + " = " + std::to_string(v) + (top ? " is the largest searched" : " is the smallest searched");
+  return true;
+}
+}  // namespace detail
 
 /// ARX order/delay selection over `grid` by `criterion` (file comment). A candidate that
 /// cannot be fitted (rank deficiency, too few rows, an unstable simulation) stays in the
@@ -230,7 +253,13 @@ template <Scalar S>
         sel.best_index = i;
     }
   }
-  if (have_best) sel.best = sel.candidates[sel.best_index].orders;
+  if (have_best) {
+    sel.best = sel.candidates[sel.best_index].orders;
+    bool edge = detail::note_edge(sel.edge, "na", sel.best.na, grid.na_min, grid.na_max, 0);
+    edge = detail::note_edge(sel.edge, "nb", sel.best.nb, grid.nb_min, grid.nb_max, 1) || edge;
+    edge = detail::note_edge(sel.edge, "nk", sel.best.nk, grid.nk_min, grid.nk_max, 0) || edge;
+    sel.on_grid_edge = edge;
+  }
   if (!have_best) {
     Error e = first_error;
     Error out{e.code, {}};

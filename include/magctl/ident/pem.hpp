@@ -135,7 +135,7 @@ namespace detail {
   if (o.na < 0 || o.nc < 0 || o.nd < 0 || o.nf < 0 || o.na > cap || o.nc > cap || o.nd > cap || o.nf > cap)
     return make_error(ErrorCode::invalid_argument, who, ": na, nc, nd, nf must be in [0, ", cap, "]; got na = ", o.na,
                       ", nc = ", o.nc, ", nd = ", o.nd, ", nf = ", o.nf);
-  if (o.nb < 1 || o.nb > default_max_coeffs)
+  if (o.nb < 0 || o.nb > default_max_coeffs)
     return make_error(ErrorCode::invalid_argument, who, ": nb = ", o.nb, " must be in [1, ", default_max_coeffs, "]");
   if (o.nk < 0 || o.nk > max_dead_time)
     return make_error(ErrorCode::invalid_argument, who, ": nk = ", o.nk, " must be in [0, ", max_dead_time,
@@ -161,30 +161,19 @@ namespace detail {
   return {};
 }
 
-}  // namespace detail
-
-/// Fits the prediction-error model of `orders` to u → y (file comment).
-/// Call as `fit_pem<double>(u, y, orders)` when passing containers.
+/// fit_pem after its input checks: u, y in double (u ≡ 0 for a pure ARIMA model, nb = 0).
 template <Scalar S>
-[[nodiscard]] Result<PemFit<S>> fit_pem(std::type_identity_t<std::span<const S>> u,
-                                        std::type_identity_t<std::span<const S>> y, const PemOrders& orders,
-                                        const PemOptions& options = {}) {
-  using namespace detail;
-  constexpr std::string_view who = "fit_pem";
-  MAGCTL_TRY(pem_check(orders, options, who));
+[[nodiscard]] Result<PemFit<S>> fit_pem_core(const std::vector<double>& ud, const std::vector<double>& yd,
+                                             const PemOrders& orders, const PemOptions& options,
+                                             std::string_view who) {
   const int p = orders.parameters();
-  const Index lag = std::max<Index>({orders.na, Index(orders.nk) + orders.nb - 1, orders.nc, orders.nd, orders.nf});
-  MAGCTL_TRY(check_signals<S>(u, y, Index(orders.diff) + lag + 4 * p + 10, who));
-  MAGCTL_TRY(check_excitation<S>(u, who));
-
-  const std::vector<double> ud(u.begin(), u.end()), yd(y.begin(), y.end());
   auto differenced_u = difference<double>(ud, orders.diff);
   auto differenced_y = difference<double>(yd, orders.diff);
   if (!differenced_u.ok()) return differenced_u.error();
   if (!differenced_y.ok()) return differenced_y.error();
   const std::vector<double> v = std::move(differenced_u.value());
   std::vector<double> w = std::move(differenced_y.value());
-  if (orders.diff > 0 && is_constant<double>(v))
+  if (orders.nb > 0 && orders.diff > 0 && is_constant<double>(v))
     return make_error(ErrorCode::rank_deficient, who, ": the input is constant after differencing (d = ", orders.diff,
                       "), so it excites no dynamics");
 
@@ -289,7 +278,7 @@ template <Scalar S>
   auto take = [&](int off, int count) { return std::span<const S>(th.data() + off, static_cast<std::size_t>(count)); };
   const auto& lay = problem.layout();
   auto pa = Polynomial<S>::monic(take(0, lay.na));
-  auto pb = Polynomial<S>::make(take(lay.off_b(), lay.nb));
+  auto pb = input_polynomial<S>(take(lay.off_b(), lay.nb));
   auto pc = Polynomial<S>::monic(take(lay.off_c(), lay.nc));
   auto pd = Polynomial<S>::monic(take(lay.off_d(), lay.nd));
   auto pf = Polynomial<S>::monic(take(lay.off_f(), lay.nf));
@@ -303,7 +292,9 @@ template <Scalar S>
   m.nk = orders.nk;
   m.diff = orders.diff;
   m.intercept = orders.intercept ? th[std::size_t(p - 1)] : S(0);
-  if (orders.na > 0)
+  if (orders.nb == 0)
+    m.kind = ModelKind::bj;  // pure ARIMA: B = 0, C/D the ARMA part
+  else if (orders.na > 0)
     m.kind = orders.nc > 0 ? ModelKind::armax : ModelKind::arx;
   else if (orders.nc > 0 || orders.nd > 0)
     m.kind = ModelKind::bj;
@@ -312,6 +303,61 @@ template <Scalar S>
   if (!is_finite(fit.theta) || !is_finite(fit.std_errors))
     return make_error(ErrorCode::non_finite, who, ": the estimate does not fit in the scalar type");
   return fit;
+}
+
+}  // namespace detail
+
+/// Fits the prediction-error model of `orders` to u → y (file comment).
+/// Call as `fit_pem<double>(u, y, orders)` when passing containers.
+template <Scalar S>
+[[nodiscard]] Result<PemFit<S>> fit_pem(std::type_identity_t<std::span<const S>> u,
+                                        std::type_identity_t<std::span<const S>> y, const PemOrders& orders,
+                                        const PemOptions& options = {}) {
+  using namespace detail;
+  constexpr std::string_view who = "fit_pem";
+  MAGCTL_TRY(pem_check(orders, options, who));
+  if (orders.nb < 1)
+    return make_error(ErrorCode::invalid_argument, who, ": nb = ", orders.nb, " must be in [1, ", default_max_coeffs,
+                      "]; a model without input is fit_arima's");
+  const Index lag = std::max<Index>({orders.na, Index(orders.nk) + orders.nb - 1, orders.nc, orders.nd, orders.nf});
+  MAGCTL_TRY(check_signals<S>(u, y, Index(orders.diff) + lag + 4 * orders.parameters() + 10, who));
+  MAGCTL_TRY(check_excitation<S>(u, who));
+  const std::vector<double> ud(u.begin(), u.end()), yd(y.begin(), y.end());
+  return fit_pem_core<S>(ud, yd, orders, options, who);
+}
+
+/// Fits the pure ARIMA(p, d, q) model of SAS PROC ARIMA (`identify var=y(d); estimate p= q=
+/// [noconstant]`; Box & Jenkins, *Time Series Analysis*, ch. 7) to the series y:
+///
+///     (1 + d1 q⁻¹ + … + d_p q⁻ᵖ)(∇ᵈy(t) − μ) = (1 + c1 q⁻¹ + … + c_q q⁻^q) e(t)
+///
+/// by the same prediction-error machinery as `fit_pem` — the Box–Jenkins form with B = 0,
+/// D the autoregressive and C the moving-average polynomial, μ the mean of ∇ᵈy (SAS's MU).
+/// Signs follow `idpoly`: an AR(1) w(t) = φ w(t−1) + e has d1 = −φ; SAS prints φ (its
+/// AR1,1) and, for the MA part, θ with C = 1 − θ q⁻¹ (its MA1,1 is −c1). The initial estimate
+/// is Hannan–Rissanen on w − mean(w) (AR(p) least squares when q = 0). The result is a
+/// `PemFit` with θ = [c1..c_q, d1..d_p, μ?], orders = {na 0, nb 0, nc q, nd p, nf 0, nk 0,
+/// diff d}, model.kind = bj and B = 0 (every consumer of PolyModel handles it: simulation is
+/// then the mean path, prediction the ARMA predictor). Errors as `fit_pem`'s; p + q + mean
+/// = 0 parameters → invalid_argument.
+template <Scalar S>
+[[nodiscard]] Result<PemFit<S>> fit_arima(std::type_identity_t<std::span<const S>> y, const ArimaOrders& orders,
+                                          const PemOptions& options = {}) {
+  using namespace detail;
+  constexpr std::string_view who = "fit_arima";
+  const PemOrders po = orders.pem_orders();
+  MAGCTL_TRY(pem_check(po, options, who));
+  if (po.parameters() == 0)
+    return make_error(ErrorCode::invalid_argument, who, ": ARIMA(0, ", orders.d,
+                      ", 0) without a mean has no parameter to estimate");
+  const Index need = Index(orders.d) + std::max(orders.p, orders.q) + 4 * po.parameters() + 10;
+  if (static_cast<Index>(y.size()) < need)
+    return make_error(ErrorCode::insufficient_data, who, ": ", y.size(), " samples, but these orders need at least ",
+                      need);
+  if (const std::size_t i = first_non_finite(y); i < y.size())
+    return make_error(ErrorCode::non_finite, who, ": y[", i, "] = ", y[i], " is not finite");
+  const std::vector<double> ud(y.size(), 0.0), yd(y.begin(), y.end());
+  return fit_pem_core<S>(ud, yd, po, options, who);
 }
 
 }  // namespace magctl::ident

@@ -46,6 +46,18 @@ struct PemOrders {
   [[nodiscard]] constexpr int parameters() const noexcept { return na + nb + nc + nd + nf + (intercept ? 1 : 0); }
 };
 
+/// Orders of a pure ARIMA(p, d, q) model (SAS PROC ARIMA, no input; `fit_arima`):
+/// D(q)(∇ᵈy − μ) = C(q) e with p = order of D (autoregressive), q = order of C (moving
+/// average), μ the mean of ∇ᵈy when `mean` is set.
+struct ArimaOrders {
+  int p = 1;
+  int d = 0;
+  int q = 0;
+  bool mean = false;
+  /// The same model as prediction-error orders: Box–Jenkins with B = 0 (nb = 0).
+  [[nodiscard]] constexpr PemOrders pem_orders() const noexcept { return {0, 0, q, p, 0, 0, d, mean}; }
+};
+
 enum class PemAlgorithm : std::uint8_t {
   lbfgs,   ///< NLOPT_LD_LBFGS, exact gradient (default)
   slsqp,   ///< NLOPT_LD_SLSQP, exact gradient

@@ -24,6 +24,15 @@
 ///   (Bonferroni; z ≈ 3.54 for M = 25) — one strong correlation, e.g. a missed input lag.
 /// Each rule alone has a false-alarm rate ≤ 1 % on a perfect model, the pair ≤ 2 %.
 ///
+/// Reporting. A failed verdict names the rule that failed — `*_count_failed` (too many lags
+/// outside the per-lag band) and/or `*_band_failed` (a lag outside the simultaneous band) —
+/// and the lags responsible: `*_outside_lags` (every lag outside the per-lag 99 % band,
+/// values in the correlation vectors) and `*_band_lags` (those outside the simultaneous
+/// band). `whiteness_summary()` / `independence_summary()` word it, e.g.
+/// "whiteness: FAIL (simultaneous band: r_ee(3) = 0.121 outside ±0.0708); 1 of 25 lags
+/// outside the per-lag ±0.0333 (2 allowed)" — not "FAIL (1 of 25 lags outside, 2 allowed)",
+/// which reads as a contradiction.
+///
 /// | function       | data             | cost   | allocates |
 /// |----------------|------------------|--------|-----------|
 /// | residual_test  | ε, u (N), M lags | O(N·M) | O(N + M)  |
@@ -35,7 +44,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdio>
 #include <span>
+#include <string>
 #include <string_view>
 #include <type_traits>
 #include <vector>
@@ -76,9 +87,65 @@ struct ResidualTest {
   bool whiteness_passed = false;
   /// independence_outside ≤ independence_allowed and independence_max ≤ the simultaneous bound
   bool independence_passed = false;
+  bool whiteness_count_failed = false;     ///< whiteness_outside > whiteness_allowed
+  bool whiteness_band_failed = false;      ///< a lag outside whiteness_simultaneous_bound
+  bool independence_count_failed = false;  ///< independence_outside > independence_allowed
+  bool independence_band_failed = false;   ///< a lag outside independence_simultaneous_bound
+  std::vector<int> whiteness_outside_lags;     ///< τ ∈ 1 … M with |r_ee(τ)| > whiteness_bound
+  std::vector<int> whiteness_band_lags;        ///< τ with |r_ee(τ)| > whiteness_simultaneous_bound
+  std::vector<int> independence_outside_lags;  ///< τ ∈ 0 … M with |r_eu(τ)| > independence_bound
+  std::vector<int> independence_band_lags;     ///< τ with |r_eu(τ)| > independence_simultaneous_bound
 
   /// r_eu(τ) for −M ≤ τ ≤ M.
   [[nodiscard]] S cross(int tau) const noexcept { return cross_correlation[static_cast<std::size_t>(tau + max_lag)]; }
+
+  /// "whiteness: PASS (…)" or "whiteness: FAIL (<rule>: <lags and values>)…" (file comment).
+  [[nodiscard]] std::string whiteness_summary() const {
+    return summary("whiteness", "r_ee", whiteness_passed, whiteness_count_failed, whiteness_band_failed,
+                   whiteness_outside_lags, whiteness_band_lags, whiteness_outside, max_lag, whiteness_bound,
+                   whiteness_simultaneous_bound, whiteness_allowed, false);
+  }
+  /// The same for the independence of ε and past u (lags 0 … M).
+  [[nodiscard]] std::string independence_summary() const {
+    return summary("independence", "r_eu", independence_passed, independence_count_failed, independence_band_failed,
+                   independence_outside_lags, independence_band_lags, independence_outside, max_lag + 1,
+                   independence_bound, independence_simultaneous_bound, independence_allowed, true);
+  }
+
+ private:
+  static std::string number(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", v);
+    return buf;
+  }
+  std::string lag_list(const char* symbol, const std::vector<int>& lags, bool cross_lags) const {
+    std::string out;
+    const std::size_t shown = std::min<std::size_t>(lags.size(), 5);
+    for (std::size_t i = 0; i < shown; ++i) {
+      const int tau = lags[i];
+      const double v = cross_lags ? double(cross(tau)) : double(autocorrelation[static_cast<std::size_t>(tau)]);
+      out += (i > 0 ? ", " : "") + std::string(symbol) + "(" + std::to_string(tau) + ") = " + number(v);
+    }
+    if (lags.size() > shown) out += ", ... (" + std::to_string(lags.size()) + " lags)";
+    return out;
+  }
+  std::string summary(const char* name, const char* symbol, bool passed, bool count_failed, bool band_failed,
+                      const std::vector<int>& outside, const std::vector<int>& band, int outside_count, int lags,
+                      S bound, S simultaneous, int allowed, bool cross_lags) const {
+    std::string out = std::string(name) + (passed ? ": PASS" : ": FAIL");
+    const std::string per_lag = std::to_string(outside_count) + " of " + std::to_string(lags) +
+                                " lags outside the per-lag ±" + number(double(bound)) + " (" +
+                                std::to_string(allowed) + " allowed)";
+    if (passed) return out + " (" + per_lag + "; none outside the simultaneous ±" + number(double(simultaneous)) + ")";
+    out += " (";
+    if (band_failed)
+      out += "simultaneous band: " + lag_list(symbol, band, cross_lags) + " outside ±" + number(double(simultaneous));
+    if (band_failed && count_failed) out += "; ";
+    if (count_failed) out += "too many lags: " + per_lag + ": " + lag_list(symbol, outside, cross_lags);
+    out += ")";
+    if (!count_failed) out += "; " + per_lag;
+    return out;
+  }
 };
 
 namespace detail {
@@ -173,6 +240,8 @@ template <Scalar S>
       S(detail::normal_upper_quantile(0.005 / double(max_lag + 1)) * p_scale / sqrt_n);
   for (std::size_t tau = 1; tau <= m; ++tau) {
     const S a = std::abs(r.autocorrelation[tau]);
+    if (a > r.whiteness_bound) r.whiteness_outside_lags.push_back(static_cast<int>(tau));
+    if (a > r.whiteness_simultaneous_bound) r.whiteness_band_lags.push_back(static_cast<int>(tau));
     if (a > r.whiteness_bound) ++r.whiteness_outside;
     if (a > r.whiteness_max) {
       r.whiteness_max = a;
@@ -181,6 +250,8 @@ template <Scalar S>
   }
   for (std::size_t tau = 0; tau <= m; ++tau) {
     const S a = std::abs(r.cross_correlation[m + tau]);
+    if (a > r.independence_bound) r.independence_outside_lags.push_back(static_cast<int>(tau));
+    if (a > r.independence_simultaneous_bound) r.independence_band_lags.push_back(static_cast<int>(tau));
     if (a > r.independence_bound) ++r.independence_outside;
     if (a > r.independence_max) {
       r.independence_max = a;
@@ -189,10 +260,12 @@ template <Scalar S>
   }
   r.whiteness_allowed = detail::allowed_exceedances(max_lag);
   r.independence_allowed = detail::allowed_exceedances(max_lag + 1);
-  r.whiteness_passed =
-      r.whiteness_outside <= r.whiteness_allowed && r.whiteness_max <= r.whiteness_simultaneous_bound;
-  r.independence_passed =
-      r.independence_outside <= r.independence_allowed && r.independence_max <= r.independence_simultaneous_bound;
+  r.whiteness_count_failed = r.whiteness_outside > r.whiteness_allowed;
+  r.whiteness_band_failed = r.whiteness_max > r.whiteness_simultaneous_bound;
+  r.independence_count_failed = r.independence_outside > r.independence_allowed;
+  r.independence_band_failed = r.independence_max > r.independence_simultaneous_bound;
+  r.whiteness_passed = !r.whiteness_count_failed && !r.whiteness_band_failed;
+  r.independence_passed = !r.independence_count_failed && !r.independence_band_failed;
   return r;
 }
 

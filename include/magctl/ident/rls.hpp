@@ -12,6 +12,14 @@
 /// 1999, §11.2; Ljung & Söderström, Theory and Practice of Recursive Identification, 1983).
 /// The memory of the estimator is about 1/(1 − λ) samples.
 ///
+/// Rank deficiency. RLS is exempt from the rank refusal of the batch estimators (ident/arx.hpp,
+/// ident/detail/least_squares.hpp), by construction rather than by omission: its criterion
+/// carries the prior term λᵗ(θ − θ0)ᵀP(0)⁻¹(θ − θ0), so the problem it solves is always
+/// strictly convex and θ(t) always exists. A direction the data do not excite keeps θ0 there,
+/// and P keeps (or, with λ < 1, grows to the trace bound in) that direction: the
+/// non-identifiability is visible in P, not refused. A caller that needs the batch verdict
+/// fits the same rows with `StreamingArx`, whose `solve()` applies it.
+///
 /// Wind-up. With λ < 1 and poor excitation P grows like λ^{−t} in the unexcited directions
 /// and the next informative sample produces a huge jump (Åström & Wittenmark, Adaptive Control,
 /// 2nd ed., 1995, ch. 11). Here forgetting is applied only while trace P < trace_limit·p·δ

@@ -173,7 +173,20 @@ template <Scalar T>
     m.intercept = fit.model.intercept;
   };
 
-  if (o.na > 0) {
+  if (o.nb == 0) {
+    // Pure ARIMA: w − μ = C/D e; μ from the mean, C and D by Hannan–Rissanen (AR(nd) when nc = 0).
+    if (o.intercept) {
+      T mean = T(0);
+      for (const T x : w) mean += x;
+      m.intercept = mean / T(n);
+    }
+    std::vector<T> r(w.size());
+    for (std::size_t t = 0; t < w.size(); ++t) r[t] = w[t] - m.intercept;
+    if (!pem_noise_start<T>(r, o.nc, o.nd, m.c, m.d, who).ok()) {
+      m.c = neutral<T>(o.nc);
+      m.d = neutral<T>(o.nd);
+    }
+  } else if (o.na > 0) {
     // ARMAX family.
     auto arx = fit_arx<T>(v, w, ArxOrders{o.na, o.nb, o.nk, o.intercept});
     if (!arx.ok()) return arx.error();

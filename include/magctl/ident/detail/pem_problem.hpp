@@ -41,6 +41,14 @@
 
 namespace magctl::ident::detail {
 
+/// B from its coefficients; B = 0 (one zero coefficient) when there are none (nb = 0: a pure
+/// ARIMA model, which has no input path).
+template <Scalar T>
+[[nodiscard]] Result<Polynomial<T>> input_polynomial(std::span<const T> coeffs) noexcept {
+  if (coeffs.empty()) return Polynomial<T>::make({T(0)});
+  return Polynomial<T>::make(coeffs);
+}
+
 /// The prediction-error problem in the differenced domain (length n = N − d).
 template <Scalar T>
 class PemProblem {
@@ -78,7 +86,7 @@ class PemProblem {
   [[nodiscard]] bool unpack(const T* th) noexcept {
     auto take = [&](int off, int count) { return std::span<const T>(th + off, static_cast<std::size_t>(count)); };
     auto a = Polynomial<T>::monic(take(0, lay_.na));
-    auto b = Polynomial<T>::make(take(lay_.off_b(), lay_.nb));
+    auto b = input_polynomial<T>(take(lay_.off_b(), lay_.nb));
     auto c = Polynomial<T>::monic(take(lay_.off_c(), lay_.nc));
     auto d = Polynomial<T>::monic(take(lay_.off_d(), lay_.nd));
     auto f = Polynomial<T>::monic(take(lay_.off_f(), lay_.nf));
