@@ -5,7 +5,9 @@
 #include <complex>
 #include <cstddef>
 #include <random>
+#include <limits>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "magctl/model/polynomial.hpp"
@@ -55,6 +57,57 @@ TEST_CASE("Complex roots and an unstable polynomial", "[model][polynomial]") {
   CHECK_FALSE(p.is_stable());
   // Evaluating at q⁻¹ = 1 gives the coefficient sum.
   CHECK(p.eval_backward(1.0) == Approx(1.25));
+}
+
+TEMPLATE_TEST_CASE("The zero polynomial has no roots to judge: not stable, stability() an Error", "[model][polynomial]",
+                   float, double) {
+  using S = TestType;
+  for (std::size_t n : {1u, 2u, 5u}) {
+    const std::vector<S> zeros(n, S(0));
+    const auto p = Polynomial<S>::make(std::span<const S>(zeros)).value();  // accepted: a valid numerator
+    INFO(n << " zero coefficients");
+    CHECK(p.is_zero());
+    CHECK_FALSE(p.is_stable());
+    CHECK_FALSE(p.is_stable(S(0.5)));
+    CHECK_FALSE(p.is_stable(S(-1)));
+    CHECK(p.roots().size() == 0);
+    const auto s = p.stability();
+    REQUIRE_FALSE(s.ok());
+    CHECK(s.error().code == ErrorCode::invalid_argument);
+    CHECK(std::string(s.error().what()) == "Polynomial::stability: all " + std::to_string(n) +
+                                               " coefficients are zero: the zero polynomial has no roots to judge");
+  }
+  // The difference p − p is the zero polynomial too.
+  const auto q = Polynomial<S>::make({S(1), S(-0.5)}).value();
+  const auto diff = subtract(q, q).value();
+  CHECK(diff.is_zero());
+  CHECK_FALSE(diff.is_stable());
+  // What is still stable: a nonzero constant (no roots), and a leading zero that lowers the
+  // degree (0 + q⁻¹ − 0.5 q⁻²: the one root 0.5); stability() agrees with is_stable().
+  const auto two = Polynomial<S>::make({S(2)}).value();
+  CHECK_FALSE(two.is_zero());
+  CHECK(two.is_stable());
+  CHECK(two.stability().value());
+  const auto lowered = Polynomial<S>::make({S(0), S(1), S(-0.5)}).value();
+  CHECK(lowered.is_stable());
+  CHECK(lowered.stability().value());
+  CHECK(lowered.stability(S(0.4)).value());        // 0.5 < 0.6
+  CHECK_FALSE(lowered.stability(S(0.6)).value());  // 0.5 ≥ 0.4
+  const auto unstable = Polynomial<S>::make({S(1), S(-1.5)}).value();
+  REQUIRE(unstable.stability().ok());
+  CHECK_FALSE(unstable.stability().value());  // ran and answered: unstable is not an Error
+  // stability() refuses a margin with no circle: 1 − margin ≤ 0, or not finite.
+  for (S m : {S(1), S(2), std::numeric_limits<S>::infinity(), std::numeric_limits<S>::quiet_NaN()}) {
+    INFO("margin " << m);
+    const auto r = q.stability(m);
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().code == ErrorCode::invalid_argument);
+    CHECK_FALSE(q.is_stable(m));
+  }
+  // README's snippet, unchanged: a bool.
+  auto den = Polynomial<S>::make({S(1), S(-1.2872), S(0.29768)});
+  const bool stable = den->is_stable();
+  CHECK(stable);
 }
 
 TEMPLATE_TEST_CASE("multiply is the convolution of the coefficients", "[model][polynomial]", float, double) {

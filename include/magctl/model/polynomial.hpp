@@ -134,17 +134,44 @@ class Polynomial {
     return rho;
   }
 
+  /// Every coefficient is zero: P ≡ 0, which has no roots (every z is one).
+  [[nodiscard]] bool is_zero() const noexcept {
+    for (Index i = 0; i < c_.size(); ++i)
+      if (c_[i] != S(0)) return false;
+    return true;
+  }
+
   /// Every root of zⁿ P(z⁻¹) strictly inside |z| < 1 − margin, by the Schur–Cohn test
   /// (`schur_stable`, core/spectral.hpp): O(n²), no eigenvalues. Leading zero coefficients
-  /// lower the degree as in `roots()` (roots at infinity are not counted); a constant, or the
-  /// zero polynomial, has no roots and is stable for any margin < 1.
+  /// lower the degree as in `roots()` (roots at infinity are not counted); a nonzero constant
+  /// has no roots and is stable for any margin < 1.
+  ///
+  /// **The zero polynomial is not stable.** P ≡ 0 has no roots to judge — as a denominator it is
+  /// no filter at all (y·0 = B u), and "stable" is the promise that 1/P can be run. So
+  /// `is_stable()` answers false for it, which keeps the snippet `if (den.is_stable())` a bool
+  /// and safe, and `stability()` says why, as an Error. (`Polynomial::make` keeps accepting
+  /// zeros: a zero numerator, or a difference p − p, is a valid polynomial; the places that use
+  /// a polynomial as a denominator — `TransferFunction::make`, `filter` — refuse a0 = 0.)
   [[nodiscard]] bool is_stable(S margin = S(0)) const noexcept {
     Index lead = 0;
     while (lead < c_.size() && c_[lead] == S(0)) ++lead;
     const S radius = S(1) - margin;
-    if (lead == c_.size()) return radius > S(0);
+    if (lead == c_.size()) return false;  // P ≡ 0: see above
     const std::span<const S> a(c_.data() + lead, static_cast<std::size_t>(c_.size() - lead));
     return detail::schur_stable_upto<detail::SpectralWork<S>, static_cast<std::size_t>(MaxCoeffs - 1)>(a, radius);
+  }
+
+  /// `is_stable(margin)` as a `Result`, for callers that must tell "unstable" from "cannot be
+  /// judged": Error `invalid_argument` for the zero polynomial (no roots) and for a margin that
+  /// is not finite or not < 1 (no circle |z| < 1 − margin); otherwise true or false.
+  [[nodiscard]] Result<bool> stability(S margin = S(0)) const noexcept {
+    if (!is_finite(margin) || !(margin < S(1)))
+      return make_error(ErrorCode::invalid_argument, "Polynomial::stability: margin = ", margin,
+                        " must be finite and < 1 (the radius 1 - margin must be > 0)");
+    if (is_zero())
+      return make_error(ErrorCode::invalid_argument, "Polynomial::stability: all ", c_.size(),
+                        " coefficients are zero: the zero polynomial has no roots to judge");
+    return is_stable(margin);
   }
 
  private:
