@@ -199,6 +199,20 @@ TEMPLATE_TEST_CASE("frequency_response of the thesis's model at 50 Hz: 11.08 um/
   CHECK(double(phase(faithful, S(50)).value()) * 180 / std::numbers::pi ==
         Approx(-28.35).margin(std::is_same_v<S, float> ? 0.01 : 0.005));
   CHECK(double(magnitude(faithful, S(50)).value()) == Approx(std::abs(g50_ref)).epsilon(1e-4));
+  // docs/state-space.md, "what the dead time changes": at 1 kHz the phase loses
+  // 3·360°·1000/4000 = 270°, i.e. +90° after wrapping; the magnitude and the DC gain are kept;
+  // three poles at z = 0 join 0.985 and 0.302 (a triple root: found to about ε^{1/3}).
+  CHECK(3 * 360.0 * 1000 * T == Approx(270.0));
+  const std::complex<double> ratio = std::complex<double>(frequency_response(faithful, S(1000)).value()) /
+                                     std::complex<double>(frequency_response(d, S(1000)).value());
+  CHECK(std::arg(ratio) * 180 / std::numbers::pi == Approx(90.0).margin(std::is_same_v<S, float> ? 0.01 : 1e-6));
+  CHECK(std::abs(ratio) == Approx(1.0).epsilon(1e-4));
+  CHECK(double(dc_gain(faithful).value()) == Approx(double(dc_gain(d).value())).epsilon(1e-4));
+  const auto p5 = poles(faithful);
+  int at_origin = 0;
+  for (Index i = 0; i < p5.size(); ++i) at_origin += std::abs(p5[i]) < (std::is_same_v<S, float> ? 0.02 : 1e-4) ? 1 : 0;
+  CHECK(at_origin == 3);
+  CHECK(is_stable(faithful));
   // Gain at Nyquist ≈ 5.96 µm/V (erratum 10's 6.0): (b0 − b1 + b2)/(1 − f1 + f2) at z = −1.
   CHECK(double(magnitude(d, S(2000)).value()) == Approx((7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768)).epsilon(1e-4));
   CHECK(double(magnitude(d, S(2000)).value()) == Approx(5.96).margin(0.005));
