@@ -29,8 +29,8 @@
 /// and the lags responsible: `*_outside_lags` (every lag outside the per-lag 99 % band,
 /// values in the correlation vectors) and `*_band_lags` (those outside the simultaneous
 /// band). `whiteness_summary()` / `independence_summary()` word it, e.g.
-/// "whiteness: FAIL (simultaneous band: r_ee(3) = 0.121 outside ±0.0708); 1 of 25 lags
-/// outside the per-lag ±0.0333 (2 allowed)" — not "FAIL (1 of 25 lags outside, 2 allowed)",
+/// "whiteness: FAIL (simultaneous band: r_ee(3) = 0.285 outside ±0.0792); 1 of 25 lags
+/// outside the per-lag ±0.0576 (2 allowed)" — not "FAIL (1 of 25 lags outside, 2 allowed)",
 /// which reads as a contradiction.
 ///
 /// | function       | data             | cost   | allocates |
