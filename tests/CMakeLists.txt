@@ -113,6 +113,10 @@ if(MAGCTL_BUILD_CHECKS)
     get_filename_component(page_name ${page} NAME_WE)
     string(MAKE_C_IDENTIFIER ${page_name} page_id)
     file(READ ${page} text)
+    # A CMake list splits on ';' and does not split inside unbalanced '[' ']': hide them.
+    string(REPLACE ";" "@SEMI@" text "${text}")
+    string(REPLACE "[" "@LB@" text "${text}")
+    string(REPLACE "]" "@RB@" text "${text}")
     string(REGEX MATCHALL "```cpp\n[^`]*```" blocks "${text}")
     set(n 0)
     foreach(block IN LISTS blocks)
@@ -122,6 +126,9 @@ if(MAGCTL_BUILD_CHECKS)
       math(EXPR n "${n} + 1")
       string(REGEX REPLACE "^```cpp\n" "" code "${block}")
       string(REGEX REPLACE "```$" "" code "${code}")
+      string(REPLACE "@SEMI@" ";" code "${code}")
+      string(REPLACE "@LB@" "[" code "${code}")
+      string(REPLACE "@RB@" "]" code "${code}")
       set(target docs_${page_id}_${n})
       set(opt_in OFF)
       if(code MATCHES "magctl/ident/pem.hpp|magctl/io/")
@@ -136,13 +143,19 @@ if(MAGCTL_BUILD_CHECKS)
       if(opt_in)
         target_link_libraries(${target} PRIVATE magctl::nlopt magctl::io)
       endif()
-      add_test(NAME ${target} COMMAND ${target} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/docs_programs)
+      # A program that ends with a "// Output:" comment block must print exactly those lines.
+      set(expected "")
+      if(code MATCHES "\n// Output:\n(.*)$")
+        string(REGEX REPLACE "(^|\n)// ?" "\\1" expected "${CMAKE_MATCH_1}")
+      endif()
+      file(CONFIGURE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/docs_programs/${target}.expected CONTENT "${expected}" @ONLY)
+      add_test(NAME ${target}
+        COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:${target}>
+                -DEXPECTED=${CMAKE_CURRENT_BINARY_DIR}/docs_programs/${target}.expected
+                -P ${CMAKE_CURRENT_SOURCE_DIR}/docs_program.cmake
+        WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/docs_programs)
     endforeach()
   endforeach()
-  # README's snippet prints what README says it prints.
-  if(TEST docs_README_1)
-    set_tests_properties(docs_README_1 PROPERTIES PASS_REGULAR_EXPRESSION "^stable: 1\n$")
-  endif()
 
   # Installing and consuming: find_package from an install prefix, and add_subdirectory.
   add_test(NAME install_and_consume
