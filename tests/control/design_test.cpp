@@ -16,8 +16,6 @@
 #include <string>
 #include <vector>
 
-#include <Eigen/Dense>
-
 #include "magctl/control/design.hpp"
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/pid.hpp"
@@ -26,6 +24,7 @@
 #include "magctl/model/presets/mou2002.hpp"
 #include "magctl/model/realisation.hpp"
 #include "magctl/model/state_space.hpp"
+#include "magctl/model/transfer_function.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
 #include "support/check.hpp"
@@ -238,25 +237,47 @@ std::pair<Cx, Cx> smc_phasors(const DiscreteStateSpace<double, N>& m, const Eige
   // The surface S = ė + 2λe + λ²∫e with the backward difference and the trapezoid.
   const Cx hs = (1.0 - zi) / ts + 2 * lambda + lambda * lambda * ts / 2 * (1.0 + zi) / (1.0 - zi);
   const Cx sw = std::abs(dgain) * k_over_phi * zi * hs;  // |d| (K/φ) z⁻¹ H: u's response to e
-  using M = Eigen::Matrix<Cx, Eigen::Dynamic, Eigen::Dynamic>;
-  M a = M::Zero(2 * N + 1, 2 * N + 1);
-  Eigen::Matrix<Cx, Eigen::Dynamic, 1> rhs = Eigen::Matrix<Cx, Eigen::Dynamic, 1>::Zero(2 * N + 1);
-  // x_p: z X_p = A X_p + B U
-  const M eye = M::Identity(N, N);
-  a.block(0, 0, N, N) = z * eye - A.template cast<Cx>();
-  a.block(0, 2 * N, N, 1) = (-B).template cast<Cx>();
-  // observer: z X̂ = A X̂ + B U + L (Y − C X̂ − D U),  Y = g (C X_p + D U)
-  a.block(N, 0, N, N) = (-g * l * C).template cast<Cx>();
-  a.block(N, N, N, N) = z * eye - (A - l * C).template cast<Cx>();
-  a.block(N, 2 * N, N, 1) = (-(B - l * D) - g * D * l).template cast<Cx>();
-  // law: d U + g_eq X̂ + |d| (K/φ) z⁻¹ H Y = z^h R + |d| (K/φ) z⁻¹ H R  (divided through by d)
-  a.block(2 * N, 0, 1, N) = (sw * g / dgain) * C.template cast<Cx>();
-  a.block(2 * N, N, 1, N) = (geq / dgain).template cast<Cx>();
-  a(2 * N, 2 * N) = 1.0 + sw * g * D / dgain;
-  rhs(2 * N) = std::pow(z, h) / dgain + sw / dgain;
-  const Eigen::Matrix<Cx, Eigen::Dynamic, 1> v = a.partialPivLu().solve(rhs);
-  const Cx y = g * ((C.template cast<Cx>() * v.head(N))(0) + D * v(2 * N));
-  return {1.0 - y, v(2 * N)};
+  // Unknowns v = [X_p (N), X̂ (N), U]; rows as below, solved by Gaussian elimination with
+  // partial pivoting (n = 2N + 1 ≤ 11).
+  constexpr int n = 2 * N + 1;
+  std::vector<std::vector<Cx>> a(n, std::vector<Cx>(n + 1, 0.0));  // [matrix | right-hand side]
+  for (int i = 0; i < N; ++i) {
+    for (int j = 0; j < N; ++j) {
+      // x_p: z X_p − A X_p − B U = 0
+      a[i][j] = (i == j ? z : 0.0) - A(i, j);
+      // observer: z X̂ = A X̂ + B U + L (Y − C X̂ − D U), Y = g (C X_p + D U)
+      a[N + i][j] = -g * l(i) * C(j);
+      a[N + i][N + j] = (i == j ? z : 0.0) - A(i, j) + l(i) * C(j);
+    }
+    a[i][2 * N] = -B(i);
+    a[N + i][2 * N] = -(B(i) - l(i) * D) - g * D * l(i);
+  }
+  // law: U + (g_eq/d) X̂ + (|d| (K/φ) z⁻¹ H / d) Y = (z^h + |d| (K/φ) z⁻¹ H) R / d
+  for (int j = 0; j < N; ++j) {
+    a[2 * N][j] = sw * g / dgain * C(j);
+    a[2 * N][N + j] = geq(j) / dgain;
+  }
+  a[2 * N][2 * N] = 1.0 + sw * g * D / dgain;
+  a[2 * N][n] = (std::pow(z, h) + sw) / dgain;
+  for (int c = 0; c < n; ++c) {
+    int piv = c;
+    for (int r = c + 1; r < n; ++r)
+      if (std::abs(a[r][c]) > std::abs(a[piv][c])) piv = r;
+    std::swap(a[c], a[piv]);
+    for (int r = c + 1; r < n; ++r) {
+      const Cx f = a[r][c] / a[c][c];
+      for (int k = c; k <= n; ++k) a[r][k] -= f * a[c][k];
+    }
+  }
+  std::vector<Cx> v(n);
+  for (int r = n - 1; r >= 0; --r) {
+    Cx acc = a[r][n];
+    for (int k = r + 1; k < n; ++k) acc -= a[r][k] * v[k];
+    v[r] = acc / a[r][r];
+  }
+  Cx y = g * D * v[2 * N];
+  for (int j = 0; j < N; ++j) y += g * C(j) * v[j];
+  return {1.0 - y, v[2 * N]};
 }
 
 struct SmcRun {
@@ -381,6 +402,22 @@ TEMPLATE_TEST_CASE("suggest_sliding_mode: inside the layer, no chatter, the pred
   const PlantDef dm = damped();
   check_smc<S, 3>(append_input_delay<1>(delay_free(dm)), "well damped, 1 delay state (h = 2)");
   check_smc<S, 2>(delay_free(resonant()), "resonant (D = 0, h = 1)");
+}
+
+TEMPLATE_TEST_CASE("suggest_pid: a transfer function with dead time gives what its realisation gives",
+                   "[control][design]", float, double) {
+  using S = TestType;
+  const PlantDef pd = thesis(3);
+  const auto tf = made(TransferFunction<S>::make(poly<S>(pd.b), poly<S>(pd.f), pd.nk));
+  const auto real = made(realise<2>(poly<S>(pd.b), poly<S>(pd.f), pd.nk, S(ts)));
+  const auto a = made(suggest_pid(tf, S(ts)));
+  const auto b = made(suggest_pid(real));
+  // The realisation's B/F comes back through det(zI − A + BC) − det(zI − A) + D det(zI − A):
+  // the same polynomials up to rounding, so the same grid point and nearly the same gains.
+  CHECK(a.crossover_hz == b.crossover_hz);
+  CHECK(a.params.kp == Approx(b.params.kp).epsilon(1e-4).margin(1e-9));
+  CHECK(a.params.ki == Approx(b.params.ki).epsilon(1e-4));
+  CHECK(a.loop_delay == 4);
 }
 
 TEST_CASE("critical_boundary_layer: the closed form for D != 0, and the rules", "[control][design]") {
