@@ -120,9 +120,16 @@ constexpr Excitation excitations[] = {{"single sine", 1, 0}, {"constant plus sin
 
 TEST_CASE("fit_arx: periodic inputs are refused exactly where the regressor is rank deficient", "[ident][rank]") {
   for (const auto& x : excitations)
-    for (const std::size_t n : {std::size_t(200), std::size_t(10000), std::size_t(100000)})
+    for (const std::size_t n : {std::size_t(200), std::size_t(10000)})
       for (const double amplitude : {1e-3, 1.0, 1e3})
         for (const bool intercept : {false, true}) check_both_sides<double>(x, n, amplitude, intercept);
+}
+
+TEST_CASE("fit_arx: the same boundary on 10^5 rows, where the old fixed limit let the sine through",
+          "[ident][rank][long]") {
+  for (const auto& x : excitations)
+    for (const double amplitude : {1e-3, 1.0, 1e3})
+      for (const bool intercept : {false, true}) check_both_sides<double>(x, 100000, amplitude, intercept);
 }
 
 TEST_CASE("fit_arx in float: the same boundary on records float can resolve", "[ident][rank]") {

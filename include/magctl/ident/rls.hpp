@@ -136,8 +136,9 @@ struct RlsConstants {
 
 /// True if every φ_i and y are finite: x·0 is ±0 for finite x and NaN otherwise, and a sum
 /// with a NaN is NaN (a sum of the values themselves could overflow; this cannot).
-template <Scalar S, int P>
-[[nodiscard]] inline bool all_finite(const Vec<S, P>& phi, S y) noexcept {
+template <class Derived>
+[[nodiscard]] inline bool all_finite(const Eigen::MatrixBase<Derived>& phi, typename Derived::Scalar y) noexcept {
+  using S = typename Derived::Scalar;
   return (phi * S(0)).sum() + y * S(0) == S(0);
 }
 
