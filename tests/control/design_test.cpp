@@ -173,6 +173,13 @@ void check_pid(const PlantDef& pd) {
   CHECK(radius == Approx(double(sug.closed_loop_radius)).epsilon(1e-5));
   const double predicted = amplitude * std::abs(1.0 / (1.0 + loop(f_ref)));
 
+  // The same parameters are valid with back-calculation (kt within (0, 1/T]).
+  CHECK(p.kt > 0);
+  CHECK(double(p.kt) * ts <= 1);
+  CHECK(Pid<S, AntiWindup::back_calculation>::make(p).ok());
+  CHECK(p.limits.lo == S(-4));
+  CHECK(p.limits.hi == S(4));
+
   // Closed loop: u = pid.step(r, y); y = plant.step(u) against the model behind its dead time.
   auto pid = made(Pid<S>::make(p));
   auto plant = made(DelayedPlant<S, 2>::make(real));
@@ -481,6 +488,20 @@ TEMPLATE_TEST_CASE("suggest_pid and suggest_sliding_mode refuse what they cannot
   auto hard = suggest_pid(ok_model, PidSpec<S>{.max_sensitivity = S(1.0001), .structure = PidStructure::pi});
   REQUIRE_FALSE(hard.ok());
   CHECK(hard.error().code == ErrorCode::not_converged);
+
+  // Structure: on the well-damped model the default uses a derivative; PI forbids it.
+  {
+    const PlantDef dm = damped();
+    const auto rd = made(realise<2>(poly<S>(dm.b), poly<S>(dm.f), dm.nk, S(ts)));
+    const auto full = made(suggest_pid(rd));
+    const auto pi_only = made(suggest_pid(rd, PidSpec<S>{.structure = PidStructure::pi}));
+    CHECK(full.params.kd > 0);
+    CHECK(full.params.filter_tf >= S(ts / 2));
+    CHECK(pi_only.params.kd == 0);
+    CHECK(pi_only.params.ki > 0);
+    CHECK(pi_only.params.ki < full.params.ki);  // the derivative's lead buys integral gain
+    CHECK(double(pi_only.max_sensitivity) <= 2.0);
+  }
 
   // Sliding mode: no range and no bound; non-minimum-phase model; a layer margin that chatters.
   const auto m = made(realise<2>(poly<S>({S(7.56088), S(-7.5816), S(0.2708)}), poly<S>({1, S(-1.2872), S(0.29768)}), 0,
