@@ -42,7 +42,9 @@
 #include "magctl/core/error.hpp"
 #include "magctl/ident/arx.hpp"
 #include "magctl/ident/difference.hpp"
+#include "magctl/ident/order_selection.hpp"
 #include "magctl/ident/pem.hpp"
+#include "magctl/ident/pem_order_selection.hpp"
 #include "magctl/ident/poly_model.hpp"
 #include "magctl/ident/predict.hpp"
 #include "magctl/ident/quality.hpp"
@@ -97,7 +99,8 @@ inline constexpr std::string_view identify_usage =
     "  --input-col NAME  CSV column of the input u (default u)\n"
     "  --output-col NAME CSV column of the output y (default y)\n"
     "  --select          choose orders over a grid bounded by the given orders\n"
-    "                    (fir/arx: nb, nk and na; armax/oe/bj: the dead time nk)\n"
+    "                    (fir/arx: ARX fits over na, nb, nk; armax/oe/bj: prediction-error\n"
+    "                    fits over every order of the model, each from its least value)\n"
     "  --criterion C     with --select: aic (default), bic, or holdout (simulation fit on\n"
     "                    the last third of the record, models fitted on the first two)\n"
     "  --fs HZ           sample rate (written as sample_time = 1/HZ seconds)\n"
@@ -310,8 +313,21 @@ struct IdentifyReport {
   std::string residual_error;    ///< why the residual test could not run, if it could not
   std::optional<int> iterations; ///< PEM only
   std::string stop_reason;       ///< PEM only
-  std::optional<ident::OrderSelection<double>> selection;
-  std::vector<std::string> selection_edges;  ///< orders chosen on the grid's upper edge ("nk = 10")
+  /// With --select: the search, from `select_arx_orders` (fir/arx) or `select_pem_orders`.
+  struct Selection {
+    std::string_view family;  ///< "ARX" or "prediction-error"
+    ident::OrderCriterion criterion = ident::OrderCriterion::aic;
+    std::size_t candidates = 0, fitted = 0;
+    ident::PemOrders best;
+    bool on_grid_edge = false;
+    std::string edge;  ///< ident's wording, e.g. "nk = 1 is the largest searched"
+    struct Row {
+      ident::PemOrders orders;
+      double aic, bic, holdout_fit, condition;
+    };
+    std::vector<Row> ranked;  ///< the five best by the criterion
+  };
+  std::optional<Selection> selection;
   std::size_t samples = 0;
   std::vector<std::string> warnings;  ///< printed with the summary, "warnings" in JSON
 };
@@ -332,6 +348,30 @@ struct Progress {
     *out << "magctl-identify: " << stamp << what << std::endl;  // flushed: it is read live
   }
 };
+
+namespace detail {
+
+inline ident::PemOrders pem_orders(const ident::ArxOrders& a) noexcept {
+  ident::PemOrders p;
+  p.na = a.na;
+  p.nb = a.nb;
+  p.nk = a.nk;
+  p.intercept = a.intercept;
+  return p;
+}
+inline const ident::PemOrders& pem_orders(const ident::PemOrders& p) noexcept { return p; }
+
+/// The score a candidate is ranked by (smaller is better).
+inline double selection_score(const IdentifyReport::Selection::Row& c, ident::OrderCriterion k) {
+  switch (k) {
+    case ident::OrderCriterion::aic: return c.aic;
+    case ident::OrderCriterion::bic: return c.bic;
+    case ident::OrderCriterion::validation_fit: return -c.holdout_fit;
+  }
+  return c.aic;
+}
+
+}  // namespace detail
 
 /// Fits the model the options ask for to (u, y) and assesses it. Errors (exit 1) carry the
 /// library's message.
@@ -358,46 +398,75 @@ struct Progress {
 
   ident::ArxOrders orders{*o.na, *o.nb, *o.nk, o.intercept};
   if (o.select) {
-    ident::ArxOrderGrid grid;
-    grid.intercept = o.intercept;
-    grid.nk_min = 0;
-    grid.nk_max = *o.nk;
+    // The grid: each order from its smallest meaningful value to the bound given.
+    ident::OrderSelectionOptions so;
+    so.criterion = o.criterion;
+    IdentifyReport::Selection out;
+    out.criterion = o.criterion;
+    auto rank = [&](auto& candidates, auto condition_of) {
+      for (const auto& c : candidates) {
+        if (!c.ok) continue;
+        ++out.fitted;
+        out.ranked.push_back({detail::pem_orders(c.orders), c.aic, c.bic, c.validation_fit_percent, condition_of(c)});
+      }
+      out.candidates = candidates.size();
+      std::stable_sort(out.ranked.begin(), out.ranked.end(), [&](const auto& a, const auto& b) {
+        return detail::selection_score(a, o.criterion) < detail::selection_score(b, o.criterion);
+      });
+      if (out.ranked.size() > 5) out.ranked.resize(5);
+    };
     if (linear) {
+      ident::ArxOrderGrid grid;
+      grid.intercept = o.intercept;
+      grid.nk_min = 0;
+      grid.nk_max = *o.nk;
       grid.na_min = o.model == ModelKind::arx ? 1 : 0;
       grid.na_max = *o.na;
       grid.nb_max = *o.nb;
-    } else {  // the dead time only, from an ARX with the model's own orders (as MATLAB's delayest)
-      const int na = std::max(1, o.model == ModelKind::armax ? *o.na : *o.nf);
-      grid.na_min = grid.na_max = na;
-      grid.nb_min = grid.nb_max = *o.nb;
+      const long long count = static_cast<long long>(grid.na_max - grid.na_min + 1) *
+                              (grid.nb_max - grid.nb_min + 1) * (grid.nk_max - grid.nk_min + 1);
+      progress.say("selecting orders: " + std::to_string(count) + " ARX candidates by " +
+                   std::string(detail::criterion_name(o.criterion)));
+      auto sel = ident::select_arx_orders<double>(ur, yr, grid, so);
+      if (!sel.ok()) return sel.error();
+      rank(sel->candidates, [](const auto& c) { return double(c.condition_number); });
+      out.family = "ARX";
+      out.best = detail::pem_orders(sel->best);
+      out.on_grid_edge = sel->on_grid_edge;
+      out.edge = sel->edge;
+      orders = sel->best;
+    } else {
+      ident::PemOrderGrid grid;
+      grid.na_min = o.model == ModelKind::armax ? 1 : 0;
+      grid.na_max = *o.na;
+      grid.nb_max = *o.nb;
+      grid.nc_max = *o.nc;
+      grid.nd_max = *o.nd;
+      grid.nf_min = *o.nf > 0 ? 1 : 0;
+      grid.nf_max = *o.nf;
+      grid.nk_min = 0;
+      grid.nk_max = *o.nk;
+      grid.diff = o.diff;
+      grid.intercept = o.intercept;
+      const long long count = static_cast<long long>(grid.na_max - grid.na_min + 1) *
+                              (grid.nb_max - grid.nb_min + 1) * (grid.nc_max - grid.nc_min + 1) *
+                              (grid.nd_max - grid.nd_min + 1) * (grid.nf_max - grid.nf_min + 1) *
+                              (grid.nk_max - grid.nk_min + 1);
+      progress.say("selecting orders: " + std::to_string(count) + " prediction-error fits by " +
+                   std::string(detail::criterion_name(o.criterion)) + " (this is the long part)");
+      auto sel = ident::select_pem_orders<double>(u, y, grid, so);
+      if (!sel.ok()) return sel.error();
+      rank(sel->candidates, [](const auto&) { return std::numeric_limits<double>::quiet_NaN(); });
+      out.family = "prediction-error";
+      out.best = sel->best;
+      out.on_grid_edge = sel->on_grid_edge;
+      out.edge = sel->edge;
     }
-    ident::OrderSelectionOptions so;
-    so.criterion = o.criterion;
-    const long long count = static_cast<long long>(grid.na_max - grid.na_min + 1) * (grid.nb_max - grid.nb_min + 1) *
-                            (grid.nk_max - grid.nk_min + 1);
-    progress.say("selecting orders: " + std::to_string(count) + " ARX candidates by " +
-                 std::string(detail::criterion_name(o.criterion)));
-    auto sel = ident::select_arx_orders<double>(ur, yr, grid, so);
-    if (!sel.ok()) return sel.error();
-    // An order on the grid's upper edge may only be where the search stopped (the lower edges
-    // are the smallest orders there are).
-    const auto& best = sel->best;
-    if (grid.nk_max > grid.nk_min && best.nk == grid.nk_max) rep.selection_edges.push_back("nk = " + std::to_string(best.nk));
-    if (grid.na_max > grid.na_min && best.na == grid.na_max) rep.selection_edges.push_back("na = " + std::to_string(best.na));
-    if (grid.nb_max > grid.nb_min && best.nb == grid.nb_max) rep.selection_edges.push_back("nb = " + std::to_string(best.nb));
-    if (!rep.selection_edges.empty()) {
-      std::string which;
-      for (const auto& e : rep.selection_edges) which += (which.empty() ? "" : ", ") + e;
-      rep.warnings.push_back("the selected " + which +
-                             " lies on the upper edge of the search grid: a larger order may be better; "
-                             "search again with a larger bound");
-    }
-    orders.nk = sel->best.nk;
-    if (linear) {
-      orders.na = sel->best.na;
-      orders.nb = sel->best.nb;
-    }
-    rep.selection = std::move(sel.value());
+    if (out.on_grid_edge)
+      rep.warnings.push_back("order selection: " + out.edge +
+                             ": the winner is on the edge of the grid, a better order may lie beyond it; "
+                             "search again with a wider bound");
+    rep.selection = std::move(out);
   }
 
   progress.say("fitting " + std::string(ident::to_string(o.model)) + " to " + std::to_string(u.size()) + " samples" +
@@ -417,12 +486,16 @@ struct Progress {
     rep.condition_source = "regressor";
   } else {
     ident::PemOrders po;
-    po.na = *o.na;
-    po.nb = *o.nb;
-    po.nc = *o.nc;
-    po.nd = *o.nd;
-    po.nf = *o.nf;
-    po.nk = orders.nk;
+    if (rep.selection) {
+      po = rep.selection->best;
+    } else {
+      po.na = *o.na;
+      po.nb = *o.nb;
+      po.nc = *o.nc;
+      po.nd = *o.nd;
+      po.nf = *o.nf;
+      po.nk = *o.nk;
+    }
     po.diff = o.diff;
     po.intercept = o.intercept;
     auto fit = ident::fit_pem<double>(u, y, po);
@@ -511,34 +584,7 @@ inline std::string poly_text(const Polynomial<double>& p) {
 
 inline nlohmann::json finite_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
-/// The score a candidate is ranked by (smaller is better).
-inline double selection_score(const ident::OrderCandidate<double>& c, ident::OrderCriterion k) {
-  switch (k) {
-    case ident::OrderCriterion::aic: return c.aic;
-    case ident::OrderCriterion::bic: return c.bic;
-    case ident::OrderCriterion::validation_fit: return -c.validation_fit_percent;
-  }
-  return c.aic;
-}
 
-/// "pass (3 of 25 lags outside +-0.0515, 4 allowed)" or "FAIL at lag 7: ..." — the verdict
-/// with the rule that failed and where.
-inline std::string residual_verdict(bool passed, int outside, int lags, int allowed, double bound, double max,
-                                    int worst_lag, double simultaneous_bound) {
-  char text[256];
-  if (passed) {
-    std::snprintf(text, sizeof text, "pass  (%d of %d lags outside +-%.4f, %d allowed; largest |r| = %.4f at lag %d)",
-                  outside, lags, bound, allowed, max, worst_lag);
-  } else if (outside > allowed) {
-    std::snprintf(text, sizeof text,
-                  "FAIL  (%d of %d lags outside +-%.4f, more than the %d chance allows; largest |r| = %.4f at lag %d)",
-                  outside, lags, bound, allowed, max, worst_lag);
-  } else {
-    std::snprintf(text, sizeof text, "FAIL  (lag %d: |r| = %.4f beyond the simultaneous bound %.4f; %d of %d lags outside +-%.4f)",
-                  worst_lag, max, simultaneous_bound, outside, lags, bound);
-  }
-  return text;
-}
 
 }  // namespace detail
 
@@ -552,27 +598,31 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
       << o.output_col << "'\n";
   if (r.selection) {
     const auto& s = *r.selection;
-    std::size_t ok = 0;
-    for (const auto& c : s.candidates) ok += c.ok ? 1 : 0;
-    const auto crit = s.criterion;
-    out << "order selection by " << detail::criterion_name(crit) << " over " << s.candidates.size() << " ARX candidates ("
-        << ok << " fitted): ";
-    out << "na = " << s.best.na << ", nb = " << s.best.nb << ", nk = " << s.best.nk << "\n";
-    std::vector<const ident::OrderCandidate<double>*> ranked;
-    for (const auto& c : s.candidates)
-      if (c.ok) ranked.push_back(&c);
-    std::stable_sort(ranked.begin(), ranked.end(), [&](auto* a, auto* b) {
-      return detail::selection_score(*a, crit) < detail::selection_score(*b, crit);
-    });
-    out << "  best candidates:   na  nb  nk        AIC        BIC  holdout fit  condition\n";
-    for (std::size_t i = 0; i < std::min<std::size_t>(5, ranked.size()); ++i) {
-      char line[160];
-      std::snprintf(line, sizeof line, "                    %3d %3d %3d %10.1f %10.1f %10s %10.3g\n", ranked[i]->orders.na,
-                    ranked[i]->orders.nb, ranked[i]->orders.nk, ranked[i]->aic, ranked[i]->bic,
-                    std::isfinite(ranked[i]->validation_fit_percent)
-                        ? (number(ranked[i]->validation_fit_percent, "%.2f") + " %").c_str()
-                        : "-",
-                    ranked[i]->condition_number);
+    // The orders this model kind has, in the order of the column heads.
+    const std::pair<const char*, int ident::PemOrders::*> columns[] = {
+        {"na", &ident::PemOrders::na}, {"nb", &ident::PemOrders::nb}, {"nc", &ident::PemOrders::nc},
+        {"nd", &ident::PemOrders::nd}, {"nf", &ident::PemOrders::nf}, {"nk", &ident::PemOrders::nk}};
+    const bool shown[] = {has.na, true, has.nc, has.nd, has.nf, true};
+    out << "order selection by " << detail::criterion_name(s.criterion) << " over " << s.candidates << " " << s.family
+        << " candidates (" << s.fitted << " fitted):";
+    for (std::size_t k = 0; k < 6; ++k)
+      if (shown[k]) out << (k == 0 || (k == 1 && !shown[0]) ? " " : ", ") << columns[k].first << " = " << s.best.*(columns[k].second);
+    out << "\n  best candidates:  ";
+    for (std::size_t k = 0; k < 6; ++k)
+      if (shown[k]) out << "  " << columns[k].first;
+    out << "          AIC          BIC  holdout fit  condition\n";
+    for (const auto& c : s.ranked) {
+      out << "                   ";
+      for (std::size_t k = 0; k < 6; ++k) {
+        if (!shown[k]) continue;
+        char cell[16];
+        std::snprintf(cell, sizeof cell, " %3d", c.orders.*(columns[k].second));
+        out << cell;
+      }
+      char line[128];
+      std::snprintf(line, sizeof line, " %12.1f %12.1f %12s %10s\n", c.aic, c.bic,
+                    std::isfinite(c.holdout_fit) ? (number(c.holdout_fit, "%.2f") + " %").c_str() : "-",
+                    std::isfinite(c.condition) ? number(c.condition, "%.3g").c_str() : "-");
       out << line;
     }
   }
@@ -648,16 +698,8 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
   if (r.residuals) {
     const auto& t = *r.residuals;
     out << "residual tests (99 % bounds, lags up to " << t.max_lag << ", N = " << t.samples << "):\n";
-    out << "  whiteness (autocorrelation of e):    "
-        << detail::residual_verdict(t.whiteness_passed, t.whiteness_outside, t.max_lag, t.whiteness_allowed,
-                                    t.whiteness_bound, t.whiteness_max, t.whiteness_worst_lag,
-                                    t.whiteness_simultaneous_bound)
-        << "\n";
-    out << "  independence (e vs past u):          "
-        << detail::residual_verdict(t.independence_passed, t.independence_outside, t.max_lag + 1, t.independence_allowed,
-                                    t.independence_bound, t.independence_max, t.independence_worst_lag,
-                                    t.independence_simultaneous_bound)
-        << "\n";
+    out << "  " << t.whiteness_summary() << "\n";
+    out << "  " << t.independence_summary() << "\n";
   } else {
     out << "residual tests: not run (" << r.residual_error << ")\n";
   }
@@ -706,7 +748,17 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
                           {"whiteness_worst_lag", t.whiteness_worst_lag},
                           {"independence_worst_lag", t.independence_worst_lag},
                           {"whiteness_simultaneous_bound", finite_or_null(t.whiteness_simultaneous_bound)},
-                          {"independence_simultaneous_bound", finite_or_null(t.independence_simultaneous_bound)}};
+                          {"independence_simultaneous_bound", finite_or_null(t.independence_simultaneous_bound)},
+                          {"whiteness_count_failed", t.whiteness_count_failed},
+                          {"whiteness_band_failed", t.whiteness_band_failed},
+                          {"independence_count_failed", t.independence_count_failed},
+                          {"independence_band_failed", t.independence_band_failed},
+                          {"whiteness_outside_lags", t.whiteness_outside_lags},
+                          {"whiteness_band_lags", t.whiteness_band_lags},
+                          {"independence_outside_lags", t.independence_outside_lags},
+                          {"independence_band_lags", t.independence_band_lags},
+                          {"whiteness", t.whiteness_summary()},
+                          {"independence", t.independence_summary()}};
   } else {
     j["residual_test"] = nullptr;
   }
@@ -716,12 +768,19 @@ inline void print_summary(std::ostream& out, const IdentifyOptions& o, const Ide
     j["stop_reason"] = r.stop_reason;
   }
   if (r.selection) {
-    j["selection"] = {{"criterion", std::string(detail::criterion_name(r.selection->criterion))},
-                      {"candidates", r.selection->candidates.size()},
-                      {"na", r.selection->best.na},
-                      {"nb", r.selection->best.nb},
-                      {"nk", r.selection->best.nk},
-                      {"on_grid_edge", r.selection_edges}};
+    const auto& s = *r.selection;
+    j["selection"] = {{"criterion", std::string(detail::criterion_name(s.criterion))},
+                      {"family", std::string(s.family)},
+                      {"candidates", s.candidates},
+                      {"fitted", s.fitted},
+                      {"na", s.best.na},
+                      {"nb", s.best.nb},
+                      {"nc", s.best.nc},
+                      {"nd", s.best.nd},
+                      {"nf", s.best.nf},
+                      {"nk", s.best.nk},
+                      {"on_grid_edge", s.on_grid_edge},
+                      {"edge", s.edge}};
   }
   return j;
 }

@@ -465,9 +465,11 @@ TEST_CASE("identify: a failed residual test names the rule and the lag", "[examp
   CHECK(t["whiteness_max"].get<double>() == Approx(0.497).margin(0.08));
   CHECK(t["whiteness_max"].get<double>() > t["whiteness_simultaneous_bound"].get<double>());
   CHECK(t["independence_passed"] == true);
+  CHECK(t["whiteness_band_failed"] == true);  // one strong lag: the simultaneous band fails
+  CHECK(t["whiteness_band_lags"] == nlohmann::json::array({1}));
   const auto s = run_text(args, to_csv(u, y));
-  CHECK(contains(s.out, "whiteness (autocorrelation of e):    FAIL"));
-  CHECK(contains(s.out, "at lag 1"));
+  CHECK(contains(s.out, "whiteness: FAIL"));
+  CHECK(contains(s.out, "simultaneous band: r_ee(1) = 0."));  // 0.497 ± 0.08 at lag 1
 }
 
 TEST_CASE("identify: --criterion chooses the selection's score; an order on the grid's edge is noted",
@@ -490,10 +492,10 @@ TEST_CASE("identify: --criterion chooses the selection's score; an order on the 
                                    "--select", "--json"},
                                   data.csv));
   CHECK(j["selection"]["nk"] == 1);
-  // na = 2 and nb = 2 are the true orders and the bounds: on the edge too.
-  CHECK(j["selection"]["on_grid_edge"] == nlohmann::json::array({"nk = 1", "na = 2", "nb = 2"}));
+  CHECK(j["selection"]["on_grid_edge"] == true);
+  CHECK(contains(j["selection"]["edge"].get<std::string>(), "nk = 1"));
   REQUIRE(j.contains("warnings"));
-  CHECK(contains(j["warnings"].dump(), "upper edge of the search grid"));
+  CHECK(contains(j["warnings"].dump(), "edge of the grid"));
 
   const auto no_select = run_text({"--data", "arx.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "1",
                                    "--criterion", "bic"},
@@ -505,6 +507,33 @@ TEST_CASE("identify: --criterion chooses the selection's score; an order on the 
                             data.csv);
   CHECK(bad.status == 2);
   CHECK(contains(bad.err, "--criterion mdl: expected one of aic, bic, holdout"));
+}
+
+TEST_CASE("identify: --select over output-error orders finds the true OE(2, 1, 1)", "[examples][identify]") {
+  // The output-error data above: y = (1 + 0.5 q^-1)/(1 - 0.8 q^-1) u(t-1) + 0.1 e, so nb = 2,
+  // nf = 1, nk = 1. Searching nb 1..2, nf 1..2, nk 0..2 by BIC: a smaller model leaves a
+  // systematic error far above the noise (BIC cost >> ln N per parameter), a larger one gains
+  // less than ln N = 8 per extra parameter on white noise.
+  Lcg g{11};
+  std::vector<double> u(3000), y(3000);
+  double x_prev = 0.0;
+  for (std::size_t t = 0; t < u.size(); ++t) {
+    u[t] = g.next();
+    const double x = 0.8 * x_prev + (t >= 1 ? u[t - 1] : 0.0) + (t >= 2 ? 0.5 * u[t - 2] : 0.0);
+    x_prev = x;
+    y[t] = x + 0.1 * g.next();
+  }
+  const auto j = json_of(run_text({"--data", "oe.csv", "--model", "oe", "--nb", "2", "--nf", "2", "--nk", "2", "--select",
+                                   "--criterion", "bic", "--json"},
+                                  to_csv(u, y)));
+  const auto& s = j["selection"];
+  CHECK(s["family"] == "prediction-error");
+  CHECK(s["candidates"] == 2 * 2 * 3);
+  CHECK(s["nb"] == 2);
+  CHECK(s["nf"] == 1);
+  CHECK(s["nk"] == 1);
+  CHECK(j["f"].size() == 2);
+  CHECK(j["f"][1].get<double>() == Approx(-0.8).margin(0.02));
 }
 
 TEST_CASE("identify: --progress reports the steps on stderr", "[examples][identify]") {
