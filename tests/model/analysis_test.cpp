@@ -185,34 +185,37 @@ TEMPLATE_TEST_CASE("frequency_response of the thesis's model at 50 Hz: 11.08 um/
   CHECK(deg_delayed == Approx(-28.35).margin(0.005));
   const std::complex<double> g50_ref3 = g50_ref * std::pow(w50, 3);
   CHECK(std::arg(g50_ref3) * 180 / std::numbers::pi == Approx(deg_delayed).margin(1e-9));
-  Mat<S, 5, 5> a5 = Mat<S, 5, 5>::Zero();
-  a5.template topLeftCorner<2, 2>() = d.A();
-  a5(0, 4) = S(1);  // x1(k+1) = … + u(k−3)
-  a5(3, 2) = S(1);
-  a5(4, 3) = S(1);
-  Vec<S, 5> b5 = Vec<S, 5>::Zero();
-  b5(2) = S(1);
-  RowVec<S, 5> c5 = RowVec<S, 5>::Zero();
-  c5.template head<2>() = d.C();
-  c5(4) = d.D()(0, 0);
-  const auto faithful = DiscreteStateSpace<S, 5>::make(a5, b5, c5, Mat<S, 1, 1>::Zero(), S(T)).value();
-  CHECK(double(phase(faithful, S(50)).value()) * 180 / std::numbers::pi ==
-        Approx(-28.35).margin(std::is_same_v<S, float> ? 0.01 : 0.005));
-  CHECK(double(magnitude(faithful, S(50)).value()) == Approx(std::abs(g50_ref)).epsilon(1e-4));
-  // docs/state-space.md, "what the dead time changes": at 1 kHz the phase loses
-  // 3·360°·1000/4000 = 270°, i.e. +90° after wrapping; the magnitude and the DC gain are kept;
-  // three poles at z = 0 join 0.985 and 0.302 (a triple root: found to about ε^{1/3}).
-  CHECK(3 * 360.0 * 1000 * T == Approx(270.0));
-  const std::complex<double> ratio = std::complex<double>(frequency_response(faithful, S(1000)).value()) /
-                                     std::complex<double>(frequency_response(d, S(1000)).value());
-  CHECK(std::arg(ratio) * 180 / std::numbers::pi == Approx(90.0).margin(std::is_same_v<S, float> ? 0.01 : 1e-6));
-  CHECK(std::abs(ratio) == Approx(1.0).epsilon(1e-4));
-  CHECK(double(dc_gain(faithful).value()) == Approx(double(dc_gain(d).value())).epsilon(1e-4));
-  const auto p5 = poles(faithful);
-  int at_origin = 0;
-  for (Index i = 0; i < p5.size(); ++i) at_origin += std::abs(p5[i]) < (std::is_same_v<S, float> ? 0.02 : 1e-4) ? 1 : 0;
-  CHECK(at_origin == 3);
-  CHECK(is_stable(faithful));
+  // (double only: a 5-state model per scalar type costs compile time; the 2-state checks run in both.)
+  if constexpr (std::is_same_v<S, double>) {
+    Mat<S, 5, 5> a5 = Mat<S, 5, 5>::Zero();
+    a5.template topLeftCorner<2, 2>() = d.A();
+    a5(0, 4) = S(1);  // x1(k+1) = … + u(k−3)
+    a5(3, 2) = S(1);
+    a5(4, 3) = S(1);
+    Vec<S, 5> b5 = Vec<S, 5>::Zero();
+    b5(2) = S(1);
+    RowVec<S, 5> c5 = RowVec<S, 5>::Zero();
+    c5.template head<2>() = d.C();
+    c5(4) = d.D()(0, 0);
+    const auto faithful = DiscreteStateSpace<S, 5>::make(a5, b5, c5, Mat<S, 1, 1>::Zero(), S(T)).value();
+    CHECK(double(phase(faithful, S(50)).value()) * 180 / std::numbers::pi ==
+          Approx(-28.35).margin(std::is_same_v<S, float> ? 0.01 : 0.005));
+    CHECK(double(magnitude(faithful, S(50)).value()) == Approx(std::abs(g50_ref)).epsilon(1e-4));
+    // docs/state-space.md, "what the dead time changes": at 1 kHz the phase loses
+    // 3·360°·1000/4000 = 270°, i.e. +90° after wrapping; the magnitude and the DC gain are kept;
+    // three poles at z = 0 join 0.985 and 0.302 (a triple root: found to about ε^{1/3}).
+    CHECK(3 * 360.0 * 1000 * T == Approx(270.0));
+    const std::complex<double> ratio = std::complex<double>(frequency_response(faithful, S(1000)).value()) /
+                                       std::complex<double>(frequency_response(d, S(1000)).value());
+    CHECK(std::arg(ratio) * 180 / std::numbers::pi == Approx(90.0).margin(std::is_same_v<S, float> ? 0.01 : 1e-6));
+    CHECK(std::abs(ratio) == Approx(1.0).epsilon(1e-4));
+    CHECK(double(dc_gain(faithful).value()) == Approx(double(dc_gain(d).value())).epsilon(1e-4));
+    const auto p5 = poles(faithful);
+    int at_origin = 0;
+    for (Index i = 0; i < p5.size(); ++i) at_origin += std::abs(p5[i]) < (std::is_same_v<S, float> ? 0.02 : 1e-4) ? 1 : 0;
+    CHECK(at_origin == 3);
+    CHECK(is_stable(faithful));
+  }
   // Gain at Nyquist ≈ 5.96 µm/V (erratum 10's 6.0): (b0 − b1 + b2)/(1 − f1 + f2) at z = −1.
   CHECK(double(magnitude(d, S(2000)).value()) == Approx((7.56088 + 7.5816 + 0.2708) / (1 + 1.2872 + 0.29768)).epsilon(1e-4));
   CHECK(double(magnitude(d, S(2000)).value()) == Approx(5.96).margin(0.005));
@@ -311,18 +314,21 @@ TEMPLATE_TEST_CASE("Continuous frequency response at s = j w", "[model][analysis
   CHECK(double(std::arg(g)) == Approx(-std::numbers::pi / 4).epsilon(1e-5));
   CHECK(double(magnitude(sys, S(f)).value()) == Approx(1 / std::sqrt(2.0)).epsilon(1e-5));
   CHECK(double(phase(sys, S(f)).value()) == Approx(-std::numbers::pi / 4).epsilon(1e-5));
-  // MIMO: a P×M matrix in a Result, one entry per channel (here diag(1/(jω + 1), 2/(jω + 2))).
-  Mat<S, 2, 2> a2 = Mat<S, 2, 2>::Zero();
-  a2(0, 0) = S(-1);
-  a2(1, 1) = S(-2);
-  const Mat<S, 2, 2> b2 = Mat<S, 2, 2>::Identity() * S(1), c2 = Mat<S, 2, 2>(Vec<S, 2>(S(1), S(2)).asDiagonal());
-  const auto mimo = ContinuousStateSpace<S, 2, 2, 2>::make(a2, b2, c2, Mat<S, 2, 2>::Zero()).value();
-  const double w = 2 * std::numbers::pi * 0.5;
-  const auto gm = frequency_response(mimo, S(0.5)).value();
-  CHECK(std::abs(std::complex<double>(gm(0, 0)) - 1.0 / std::complex<double>(1, w)) < 1e-5);
-  CHECK(std::abs(std::complex<double>(gm(1, 1)) - 2.0 / std::complex<double>(2, w)) < 1e-5);
-  CHECK(std::abs(std::complex<double>(gm(0, 1))) < 1e-6);
-  CHECK_FALSE(frequency_response(mimo, S(-0.5)).ok());
+  // (double only, as the 5-state model above: another system size per scalar costs compile time.)
+  if constexpr (std::is_same_v<S, double>) {
+    // MIMO: a P×M matrix in a Result, one entry per channel (here diag(1/(jω + 1), 2/(jω + 2))).
+    Mat<S, 2, 2> a2 = Mat<S, 2, 2>::Zero();
+    a2(0, 0) = S(-1);
+    a2(1, 1) = S(-2);
+    const Mat<S, 2, 2> b2 = Mat<S, 2, 2>::Identity() * S(1), c2 = Mat<S, 2, 2>(Vec<S, 2>(S(1), S(2)).asDiagonal());
+    const auto mimo = ContinuousStateSpace<S, 2, 2, 2>::make(a2, b2, c2, Mat<S, 2, 2>::Zero()).value();
+    const double w = 2 * std::numbers::pi * 0.5;
+    const auto gm = frequency_response(mimo, S(0.5)).value();
+    CHECK(std::abs(std::complex<double>(gm(0, 0)) - 1.0 / std::complex<double>(1, w)) < 1e-5);
+    CHECK(std::abs(std::complex<double>(gm(1, 1)) - 2.0 / std::complex<double>(2, w)) < 1e-5);
+    CHECK(std::abs(std::complex<double>(gm(0, 1))) < 1e-6);
+    CHECK_FALSE(frequency_response(mimo, S(-0.5)).ok());
+  }
 }
 
 TEMPLATE_TEST_CASE("Analysis is heap-free for fixed sizes (Eigen's own check)", "[model][analysis]", float, double) {
