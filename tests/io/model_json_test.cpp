@@ -121,6 +121,37 @@ TEST_CASE("model JSON: every kind round-trips bit-exactly", "[io][json]") {
   }
 }
 
+TEST_CASE("model JSON: a model without input (ARIMA) round-trips with b = []", "[io][json]") {
+  // What fit_arima returns: kind bj, B = 0 (not a parameter), C the MA and D the AR part.
+  IdentifiedModel m;
+  m.model.kind = ModelKind::bj;
+  m.no_input = true;
+  m.model.b = Polynomial<double>::make({0.0}).value();
+  m.model.c = Polynomial<double>::monic(std::vector<double>{0.3}).value();
+  m.model.d = Polynomial<double>::monic(std::vector<double>{-0.7, 0.1}).value();
+  m.model.diff = 1;
+  m.intercept_estimated = true;
+  m.model.intercept = 0.25;
+  m.std_errors = {0.01, 0.02, 0.03, 0.004};  // p = nc + nd + 1 = 4
+  const json j = magctl::io::model_to_json(m);
+  CHECK(j["b"] == json::array());
+  auto back = magctl::io::model_from_json(j, "arima.json");
+  REQUIRE(back.ok());
+  CHECK(back->no_input);
+  CHECK(magctl::io::parameter_count(*back) == 4);
+  CHECK(back->model.b.size() == 1);
+  CHECK(back->model.b[0] == 0.0);
+  check_same_bits(back->model.d, m.model.d);
+  CHECK(back->model.diff == 1);
+
+  json other = j;
+  other["model"] = "oe";
+  other["c"] = json::array({1.0});
+  other["d"] = json::array({1.0});
+  other["f"] = json::array({1.0, 0.5});
+  CHECK(refusal(other) == "m.json: /b: empty: only a bj model may have no input (an ARIMA model, B = 0)");
+}
+
 TEST_CASE("model JSON: save_model and load_model through a file; unknowns stay unknown", "[io][json]") {
   IdentifiedModel m;
   m.model.kind = ModelKind::oe;
@@ -184,7 +215,6 @@ TEST_CASE("model JSON: malformed models are refused naming the JSON location", "
   CHECK(refusal(with("/model", "arimax")).rfind("m.json: /model: expected one of", 0) == 0);
   CHECK(refusal(with("/model", 3)).rfind("m.json: /model: expected one of", 0) == 0);
   CHECK(refusal(with("/b/1", "0.25")) == "m.json: /b/1: expected a finite number, got string");
-  CHECK(refusal(with("/b", json::array())).rfind("m.json: /b: empty", 0) == 0);
   CHECK(refusal(with("/b", 0.5)) == "m.json: /b: expected an array of numbers, got number");
   CHECK(refusal(with("/c/0", 2.0)) == "m.json: /c/0: the leading coefficient of a monic polynomial must be 1");
   CHECK(refusal(with("/a", json::array({1.0, 0.5}))) == "m.json: /a: a bj model has no A polynomial: expected [1.0]");

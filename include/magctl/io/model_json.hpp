@@ -14,14 +14,14 @@
 /// | key          | JSON                          | meaning                                        |
 /// |--------------|-------------------------------|------------------------------------------------|
 /// | model        | "fir" "arx" "armax" "oe" "bj" | `ident::ModelKind`                             |
-/// | a b c d f    | arrays of numbers             | A, B, C, D, F coefficients, leading first; A, C, D, F monic ([1.0] when the kind has no such polynomial) |
+/// | a b c d f    | arrays of numbers             | A, B, C, D, F coefficients, leading first; A, C, D, F monic ([1.0] when the kind has no such polynomial); b = [] for a model without input (ARIMA, `ident::fit_arima`: kind bj, B = 0) |
 /// | nk           | integer 0..ident::max_dead_time | dead time in samples                         |
 /// | diff         | integer 0..2                  | differencing order d (ARIMAX)                  |
 /// | intercept    | number or null                | the estimated constant; null: not estimated    |
 /// | sample_time  | number > 0 or null (optional) | seconds per sample; null or absent: unknown    |
 /// | std_errors   | p numbers ≥ 0 or null (opt.)  | of θ = [a1.., b0.., c1.., d1.., f1.., intercept?] |
 /// | covariance   | p arrays of p numbers or null | cov θ̂, rows in θ's order                       |
-/// with p = na + nb + nc + nd + nf (+1 with an intercept). Numbers are written in the
+/// with p = na + nb + nc + nd + nf (+1 with an intercept; nb = 0 without input). Numbers are written in the
 /// shortest form that reads back to the same double (nlohmann's round-trip formatting), so
 /// save then load is bit-exact.
 ///
@@ -56,6 +56,8 @@ inline constexpr int max_model_diff = 2;
 /// An identified model with what is known of it beyond its coefficients.
 struct IdentifiedModel {
   ident::PolyModel<double> model;
+  /// No input (ARIMA, `ident::fit_arima`): B = 0 is not a parameter, "b" is []. Kind bj.
+  bool no_input = false;
   bool intercept_estimated = false;   ///< "intercept" is a number (else null, and model.intercept = 0)
   std::optional<double> sample_time;  ///< seconds per sample, if known
   std::vector<double> std_errors;     ///< p values, or empty: unknown
@@ -81,7 +83,7 @@ struct KindPolynomials {
 /// Number of parameters p of θ (table above).
 [[nodiscard]] inline int parameter_count(const IdentifiedModel& m) noexcept {
   const auto& p = m.model;
-  return p.a.order() + static_cast<int>(p.b.size()) + p.c.order() + p.d.order() + p.f.order() +
+  return p.a.order() + (m.no_input ? 0 : static_cast<int>(p.b.size())) + p.c.order() + p.d.order() + p.f.order() +
          (m.intercept_estimated ? 1 : 0);
 }
 
@@ -206,7 +208,7 @@ struct SyntaxCheck final : nlohmann::json_sax<nlohmann::json> {
   nlohmann::json j;
   j["model"] = std::string(ident::to_string(p.kind));
   j["a"] = detail::coefficients(p.a);
-  j["b"] = detail::coefficients(p.b);
+  j["b"] = m.no_input ? nlohmann::json::array() : detail::coefficients(p.b);
   j["c"] = detail::coefficients(p.c);
   j["d"] = detail::coefficients(p.d);
   j["f"] = detail::coefficients(p.f);
@@ -254,7 +256,14 @@ struct SyntaxCheck final : nlohmann::json_sax<nlohmann::json> {
 
   auto a = in.polynomial(j, "a", true, has.a, kind_name);
   if (!a.ok()) return a.error();
-  auto b = in.polynomial(j, "b", false, true, kind_name);
+  // "b": [] is a model without input (ARIMA): B = 0, kind bj.
+  if (auto bj = in.member(j, "b", true); bj.ok() && (*bj)->is_array() && (*bj)->empty()) {
+    if (m.kind != ident::ModelKind::bj)
+      return in.fail("/b", "empty: only a bj model may have no input (an ARIMA model, B = 0)");
+    out.no_input = true;
+  }
+  auto b = out.no_input ? Result<Polynomial<double>>(Polynomial<double>::make({0.0}).value())
+                        : in.polynomial(j, "b", false, true, kind_name);
   if (!b.ok()) return b.error();
   auto c = in.polynomial(j, "c", true, has.c, kind_name);
   if (!c.ok()) return c.error();
