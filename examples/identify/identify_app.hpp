@@ -15,13 +15,14 @@
 /// orders that do not fit the model). docs/tools.md is the reference and the contract.
 ///
 /// What each model is fitted with:
-/// | --model | estimator                                           | condition_number reported |
-/// |---------|-----------------------------------------------------|---------------------------|
-/// | fir     | `fit_fir` (QR least squares, na = 0)                | of the regressor          |
-/// | arx     | `fit_arx` (QR least squares)                        | of the regressor          |
-/// | armax   | `fit_pem` (prediction-error minimisation, NLopt)    | of the Jacobian ∂ε/∂θ at θ̂ |
-/// | oe, bj  | `fit_pem`                                           | of the Jacobian ∂ε/∂θ at θ̂ |
-/// With --diff d > 0 the FIR/ARX regression runs on ∇ᵈu, ∇ᵈy (an ARIMAX model).
+/// | --model | estimator                                        | --select           | condition_number reported |
+/// |---------|--------------------------------------------------|--------------------|---------------------------|
+/// | fir     | `fit_fir` (QR least squares, na = 0)             | `select_arx_orders` | of the regressor         |
+/// | arx     | `fit_arx` (QR least squares)                     | `select_arx_orders` | of the regressor         |
+/// | armax   | `fit_pem` (prediction-error minimisation, NLopt) | `select_pem_orders` | of the Jacobian ∂ε/∂θ at θ̂ |
+/// | oe, bj  | `fit_pem`                                        | `select_pem_orders` | of the Jacobian ∂ε/∂θ at θ̂ |
+/// With --diff d > 0 the FIR/ARX regression runs on ∇ᵈu, ∇ᵈy (an ARIMAX model). BIC and FPE
+/// are ident's (`assess`, Ljung 1999 §16.4), the residual verdicts `ResidualTest`'s summaries.
 
 #include <algorithm>
 #include <charconv>
