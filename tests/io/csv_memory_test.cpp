@@ -88,9 +88,11 @@ TEST_CASE("CSV: reading 2 of 20 columns of a 50 MB file holds the 2 columns, not
   REQUIRE(table->rows() == rows);
   CHECK(table->columns[0][rows - 1] == double((rows - 1) % 1000) + 0.5);
   CHECK(table->columns[1][rows - 1] == -double(rows - 1));
-  // The data: 2 columns × 8 bytes × rows (≈ 2.9 MB for ≈ 183 000 rows), reserved from the
-  // file size with 5 % spare; the rest is a 64 KiB block, the header's names and the messages'
-  // strings: far below 1 MB. Holding the file would be 50 MB, all 20 columns 29 MB.
+  // The data: 2 columns × 8 bytes × rows (4.4 MB for 277 652 rows), reserved once from the
+  // file size and the bytes per row of the first rows, with 5 % spare — here 17 % in all, as
+  // the first rows' numbers have fewer digits than the later ones' (measured peak 5.19 MB) —
+  // plus a 64 KiB block and the header's names. Holding the file would be 50 MB, all 20
+  // columns 44 MB.
   const double data = 2.0 * sizeof(double) * double(rows);
   INFO("rows " << rows << ", peak heap " << peak << " bytes, selected data " << data << " bytes");
   CHECK(double(peak) <= 1.06 * data + 1'000'000.0);
