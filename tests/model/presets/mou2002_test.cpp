@@ -204,7 +204,7 @@ TEMPLATE_TEST_CASE("mou2002 observer gains: as labelled unstable (-122.6, +0.65)
   CHECK(th::observer_s_poles<S>[1] == S(-5));
 }
 
-TEMPLATE_TEST_CASE("mou2002 weak observability: cond(obsv) is about 40-50 (erratum 4)", "[model][presets]", float,
+TEMPLATE_TEST_CASE("mou2002 weak observability: cond(obsv) is about 50 (erratum 4)", "[model][presets]", float,
                    double) {
   using S = TestType;
   // [C; CA] of the observer-design model (printed C, a11 = 1.2872): cond ≈ 49.3 by hand.

@@ -34,10 +34,12 @@
 ///     1.2872. Only `printed_a11` keeps 1.2972.
 ///  4. h1 and h2 are swapped in the text: the printed A − HC matches H = [359.86; 386.86].
 ///     Read as labelled, the (continuous) observer has eigenvalues −122.6 and +0.65:
-///     unstable. Ackermann with 1.2872 gives H = [359.43; 386.38] (within 0.12 %); the
-///     printed, rounded A − HC has eigenvalues −6.98 and −3.01 because its entries are
-///     differences of numbers near 6·10⁵. The large gains come from weak observability,
-///     cond(obsv) ≈ 40–50, from the near pole–zero pair 0.985 / 0.966.
+///     unstable. Ackermann with 1.2872 gives H = [359.60; 386.57] on `observer_design_model`
+///     (the printed a12 = −0.2977; [359.43; 386.38] with a12 = −0.29768), within 0.12 % of the
+///     printed gains; the printed, rounded A − HC has eigenvalues −6.98 and −3.01 because its
+///     entries are differences of numbers near 6·10⁵. The large gains come from weak
+///     observability, cond(obsv) = 49.3 (52.0 for `delay_free_state_space`), from the near
+///     pole–zero pair 0.985 / 0.966.
 ///  5. The thesis's observer (eq. 4.3) omits D u from the innovation; with D ≠ 0 it must be
 ///     y − C x̂ − D u (observe/luenberger.hpp does this). Nothing here depends on it.
 ///  6. The appendix program's bugs (sign of −1.9827 x̂2 in Ueq, a "trapezoid" that scales the
