@@ -64,10 +64,10 @@ using io::printable;
 /// Exit statuses of magctl-identify.
 enum ExitStatus : int { exit_ok = 0, exit_failure = 1, exit_usage = 2 };
 
-/// Largest orders the tool accepts (a `PolyModel` polynomial holds 24 coefficients).
+/// Largest orders the tool accepts (a `PolyModel` polynomial holds 24 coefficients); the dead
+/// time is bounded by ident::max_dead_time, as in every estimator.
 inline constexpr int max_poly_order = default_max_coeffs - 1;
 inline constexpr int max_nb = default_max_coeffs;
-inline constexpr int max_nk = ident::max_dead_time;
 inline constexpr int max_diff = 2;
 
 /// The parsed command line. Orders are absent unless given.
@@ -245,7 +245,7 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
     } else {
       const bool is_nb = flag == "--nb", is_nk = flag == "--nk", is_diff = flag == "--diff";
       const int lo = is_nb ? 1 : 0;
-      const int hi = is_nb ? max_nb : is_nk ? max_nk : is_diff ? max_diff : max_poly_order;
+      const int hi = is_nb ? max_nb : is_nk ? ident::max_dead_time : is_diff ? max_diff : max_poly_order;
       auto v = detail::parse_int_flag(flag, value, lo, hi);
       if (!v.ok()) return v.error();
       if (flag == "--na") o.na = *v;
