@@ -315,6 +315,8 @@ TEMPLATE_TEST_CASE("RLS update never allocates", "[ident][rls]", FloatDefault, D
   CHECK(is_finite(factor));
   start_counting_allocations();
   std::vector<int> probe(3);  // the counter does count
+  // Keep the probe's allocation: clang elides an unused new/delete pair (allowed since C++14).
+  asm volatile("" : : "g"(probe.data()) : "memory");
   CHECK(stop_counting_allocations() > 0);
 #else
   SUCCEED("allocation counting is disabled under AddressSanitizer");
