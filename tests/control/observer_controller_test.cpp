@@ -467,3 +467,82 @@ TEMPLATE_TEST_CASE("Model-gain mismatch: the equivalent-control loop's error is 
     CHECK((root < 1) == (g < g_star));
   }
 }
+
+TEMPLATE_TEST_CASE("Sample times agree to a relative tolerance; an observer and a law at different rates are refused",
+                   "[control][observer_controller][errors]", float, double) {
+  using S = TestType;
+  const S T = S(0.00025);
+  // 1/4000 computed, 0.00025 parsed, and one ulp either side: the same clock.
+  CHECK(same_sample_time(S(1) / S(4000), T));
+  CHECK(same_sample_time(std::nextafter(T, S(1)), T));
+  CHECK(same_sample_time(std::nextafter(T, S(0)), T));
+  CHECK(same_sample_time(T * (S(1) + S(4) * eps<S>()), T));
+  // Beyond the tolerance (1e-9 relative in double, 8 ε in float), and a different rate.
+  CHECK_FALSE(same_sample_time(T * (S(1) + S(2) * sample_time_tolerance<S>()), T));
+  CHECK_FALSE(same_sample_time(S(1) / S(1000), T));
+  if constexpr (std::is_same_v<S, double>) CHECK_FALSE(same_sample_time(0.00025 * (1 + 1e-8), 0.00025));
+
+  const auto model = smc_test::thesis_model<S>();  // T = 1/4000
+  REQUIRE(same_sample_time(model.sample_time(), S(1) / S(4000)));
+  // A law whose surface is sampled one ulp away from the model's T is accepted.
+  SlidingModeParams<S> p;
+  p.surface.sample_time = std::nextafter(model.sample_time(), S(1));
+  REQUIRE(SlidingModeLaw<S, 2>::make(model, p).ok());
+  // 1/1000 against 1/4000: refused, with both numbers printed so that they differ.
+  p.surface.sample_time = S(1) / S(1000);
+  auto bad = SlidingModeLaw<S, 2>::make(model, p);
+  REQUIRE_FALSE(bad.ok());
+  INFO(bad.error().what());
+  CHECK(mentions(bad.error(), "surface.sample_time = 0.001"));
+  CHECK(mentions(bad.error(), "differs from the model's sample_time = 0.00025"));
+  CHECK(mentions(bad.error(), "relative difference 0.75 >"));  // |0.001 − 0.00025| / 0.001
+
+  // Observer at 1/4000, law made for the same plant sampled at 1/1000.
+  const auto slow = DiscreteStateSpace<S, 2>::make(model.A(), model.B(), model.C(), model.D(), S(1) / S(1000)).value();
+  auto obs = Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value();
+  SlidingModeParams<S> ps;
+  ps.surface.sample_time = S(1) / S(1000);
+  auto law = SlidingModeLaw<S, 2>::make(slow, ps).value();
+  auto c = make_observer_controller(obs, law, Limits<S>{S(-4), S(4)});
+  REQUIRE_FALSE(c.ok());
+  CHECK(c.error().code == ErrorCode::invalid_argument);
+  INFO(c.error().what());
+  CHECK(mentions(c.error(), "the observer's sample_time = 0.00025"));
+  CHECK(mentions(c.error(), "differs from the law's sample_time = 0.001"));
+  // The same law made for the observer's model composes.
+  SlidingModeParams<S> pf;
+  pf.surface.sample_time = model.sample_time();
+  CHECK(make_observer_controller(obs, SlidingModeLaw<S, 2>::make(model, pf).value(), Limits<S>{S(-4), S(4)}).ok());
+}
+
+TEMPLATE_TEST_CASE("An observer-based controller of run-time order equals the fixed-size one",
+                   "[control][observer_controller][capacity]", float, double) {
+  using S = TestType;
+  const auto model = smc_test::thesis_model<S>();
+  const auto cap = DiscreteStateSpace<S, up_to<6>>::make(model.A(), model.B(), model.C(), model.D(), model.sample_time())
+                       .value();
+  const Vec<S, 2> L = smc_test::fast_observer_gain(model);
+  Vec<S, up_to<6>> Lc(2);
+  Lc << L(0), L(1);
+  SlidingModeParams<S> p;
+  p.switching = {S(0.5), S(20)};
+  auto fixed = make_observer_controller(Obs2<S>::make(model, L).value(),
+                                        SlidingModeLaw<S, 2, Saturation>::make(model, p).value(), Limits<S>{S(-4), S(4)})
+                   .value();
+  auto run_time = make_observer_controller(LuenbergerObserver<S, up_to<6>>::make(cap, Lc).value(),
+                                           SlidingModeLaw<S, up_to<6>, Saturation>::make(cap, p).value(),
+                                           Limits<S>{S(-4), S(4)})
+                      .value();
+  static_assert(Controller<decltype(run_time)>);
+  auto plant = DiscretePlant<S, 2>::make(model).value();
+  S y = plant.output();
+  for (int k = 0; k < 400; ++k) {
+    const S r = S(reference(k));
+    const S uf = fixed.step(r, y);
+    const S uc = run_time.step(r, y);
+    INFO("k = " << k);
+    REQUIRE(double(uc) == Approx(double(uf)).epsilon(std::is_same_v<S, float> ? 1e-3 : 1e-9).margin(1e-5));
+    y = plant.step(uf);
+  }
+  CHECK(run_time.observer().estimate().size() == 2);
+}

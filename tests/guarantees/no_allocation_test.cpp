@@ -785,6 +785,83 @@ TEMPLATE_TEST_CASE("control/: ObserverController compositions (the thesis's cont
   CHECK(std::isfinite(sink));
 }
 
+// ---- Run-time order: the capacity types (up_to<Max>) ------------------------------------------
+
+TEMPLATE_TEST_CASE("Run-time order (up_to<Max>): plant, delayed plant, observer, laws and controller step without the heap",
+                   "[guarantees][no_allocation][capacity]", float, double) {
+  using S = TestType;
+  INFO(scalar_name<S>());
+  const Signals<S> sig;
+  S sink = 0;
+  // An identified Box-Jenkins plant part, nb = 2, nf = 2, nk = 2: 3 states, chosen at run time.
+  const auto b = Polynomial<S>::make({S(0.05), S(0.03)}).value();
+  const auto f = Polynomial<S>::make({S(1), S(-1.2), S(0.5)}).value();
+  const S T = mou::sample_time_s<S>;
+  const auto sys = realise_minimal<8>(b, f, 2, T).value();
+  REQUIRE(sys.order() == 3);
+  const auto L = place_observer_poles(sys, {0.3, 0.4, 0.5}).value();
+  auto obs = LuenbergerObserver<S, up_to<8>>::make(sys, L).value();
+  auto plant = DiscretePlant<S, up_to<8>>::make(sys).value();
+  auto delayed = DelayedPlant<S, up_to<8>, 8>::make(realise<up_to<8>>(b, f, 2, T).value()).value();
+
+  require_heap_free("DiscretePlant<up_to<8>>::step", heap_calls_per_step([&](int, std::size_t i) {
+                      sink += plant.step(sig.u[i]);
+                    }));
+  require_heap_free("DelayedPlant<up_to<8>>::step", heap_calls_per_step([&](int, std::size_t i) {
+                      sink += delayed.step(sig.u[i]);
+                    }));
+  require_heap_free("LuenbergerObserver<up_to<8>>: correct/predict, step, reset",
+                    heap_calls_per_step(
+                        [&](int k, std::size_t i) {
+                          if (k % 2) {
+                            obs.correct(sig.y_faulty[i]);
+                            obs.predict(sig.u[i]);
+                          } else {
+                            obs.step(sig.u[i], sig.y_faulty[i]);
+                          }
+                          sink += obs.estimate()(0);
+                        },
+                        [&] { obs.reset(); }));
+
+  auto run = [&](const char* what, auto c, auto& p) {
+    require_heap_free(what, closed_loop_heap_calls(c, p, sig, sink));
+    require_heap_free("ObserverController<up_to<8>>::reset", heap_calls_in([&] {
+                        c.reset();
+                        p.reset();
+                      }));
+  };
+  SlidingModeParams<S> p;
+  p.surface.sample_time = T;
+  p.switching = {S(0.5), S(50)};
+  run("up_to<8>: observer + boundary-layer SMC + limits (horizon 2)",
+      make_observer_controller<Sampling::command_first, 8>(obs, SlidingModeLaw<S, up_to<8>, Saturation>::make(sys, p).value(),
+                                                            mou::command_limits<S>())
+          .value(),
+      delayed);
+  VariableGainSmcParams<S> vg;
+  vg.surface.sample_time = T;
+  vg.switching.sample_time = T;
+  vg.switching.a = S(1.1);
+  vg.switching.gain_max = S(4);
+  run("up_to<8>: observer + variable-gain SMC (nominal model) + limits",
+      make_observer_controller<Sampling::command_first, 8>(obs, VariableGainSlidingModeLaw<S, up_to<8>>::make(sys, vg).value(),
+                                                            mou::command_limits<S>())
+          .value(),
+      delayed);
+  SuperTwistingLawParams<S> st;
+  st.surface.sample_time = T;
+  st.switching.sample_time = T;
+  st.switching.k1 = S(1e-3);
+  st.switching.k2 = S(100);
+  st.switching.integrator_limit = S(1);
+  run("up_to<8>: observer + super-twisting + limits + rate limit",
+      make_observer_controller<Sampling::command_first, 8>(obs, SuperTwistingLaw<S, up_to<8>>::make(sys, st).value(),
+                                                            mou::command_limits<S>(), S(0.5))
+          .value(),
+      plant);
+  CHECK(std::isfinite(sink));
+}
+
 // ---- ident/: streaming estimators ------------------------------------------------------------
 
 TEMPLATE_TEST_CASE("ident/: StreamingArx::update and RecursiveLeastSquares::update never touch the heap",

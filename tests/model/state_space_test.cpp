@@ -132,3 +132,66 @@ TEMPLATE_TEST_CASE("DiscretePlant::step is noexcept and heap-free", "[model][sta
   CHECK(g_eigen_assert_failures == 0);
   CHECK(is_finite(acc));
 }
+
+TEMPLATE_TEST_CASE("make takes any Eigen matrix, run-time sized included, and checks its size before copying",
+                   "[model][state_space][errors][capacity]", float, double) {
+  using S = TestType;
+  using X = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
+  X A(2, 2), B(2, 1), C(1, 2), D(1, 1);
+  A << S(0.5), S(0.1), S(0), S(0.3);
+  B << S(1), S(0);
+  C << S(1), S(2);
+  D << S(0);
+  g_eigen_assert_failures = 0;
+  const auto sys = DiscreteStateSpace<S, 2>::make(A, B, C, D, S(0.01));
+  REQUIRE(sys.ok());
+  CHECK(sys->A()(0, 1) == S(0.1));
+  CHECK(sys->C()(0, 1) == S(2));
+  CHECK(sys->order() == 2);
+  const auto named = [](const auto& r, const char* text) {
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().code == ErrorCode::size_mismatch);
+    INFO(r.error().what());
+    CHECK(r.error().what().find(text) != std::string_view::npos);
+  };
+  named(DiscreteStateSpace<S, 2>::make(X::Zero(3, 3), B, C, D, S(0.01)), "matrix A is 3x3, expected 2x2");
+  named(DiscreteStateSpace<S, 2>::make(A, X::Zero(3, 1), C, D, S(0.01)), "matrix B is 3x1, expected 2x1");
+  named(DiscreteStateSpace<S, 2>::make(A, B, X::Zero(1, 3), D, S(0.01)), "matrix C is 1x3, expected 1x2");
+  named(DiscreteStateSpace<S, 2>::make(A, B, C, X::Zero(2, 2), S(0.01)), "matrix D is 2x2, expected 1x1");
+  named(ContinuousStateSpace<S, 2>::make(A, B, X::Zero(0, 0), D), "matrix C is 0x0, expected 1x2");
+  // A capacity model takes its order from A, up to the capacity.
+  const auto cap = DiscreteStateSpace<S, up_to<4>>::make(A, B, C, D, S(0.01));
+  REQUIRE(cap.ok());
+  CHECK(cap->order() == 2);
+  named(DiscreteStateSpace<S, up_to<4>>::make(X::Zero(5, 5), X::Zero(5, 1), X::Zero(1, 5), D, S(0.01)),
+        "expected an order between 1 and the capacity 4");
+  named(DiscreteStateSpace<S, up_to<4>>::make(X::Zero(2, 3), B, C, D, S(0.01)), "expected square");
+  named(DiscreteStateSpace<S, up_to<4>>::make(A, X::Zero(3, 1), C, D, S(0.01)), "matrix B is 3x1, expected 2x1");
+  CHECK(g_eigen_assert_failures == 0);  // no Eigen size assertion fired: the sizes were checked first
+}
+
+TEMPLATE_TEST_CASE("A capacity plant (up_to<Max>) steps as the fixed-size plant, without the heap",
+                   "[model][state_space][capacity]", float, double) {
+  using S = TestType;
+  Mat<S, 3, 3> A;
+  A << S(0.9), S(0.1), S(0), S(0), S(0.5), S(0.2), S(0), S(0), S(0.3);
+  const Mat<S, 3, 1> B(S(1), S(0.5), S(0.25));
+  const Mat<S, 1, 3> C(S(1), S(-1), S(2));
+  const Mat<S, 1, 1> D = Mat<S, 1, 1>::Constant(S(0.1));
+  auto fixed = DiscretePlant<S, 3>::make(DiscreteStateSpace<S, 3>::make(A, B, C, D, S(1)).value()).value();
+  const auto model = DiscreteStateSpace<S, up_to<6>>::make(A, B, C, D, S(1)).value();
+  auto cap = DiscretePlant<S, up_to<6>>::make(model).value();
+  CHECK(cap.state().size() == 3);
+  CHECK(DiscretePlant<S, up_to<6>>::make(model, Vec<S, up_to<6>>::Zero(2)).error().code == ErrorCode::size_mismatch);
+  g_eigen_assert_failures = 0;
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (int k = 0; k < 50; ++k) {
+    const S u = S(std::sin(0.3 * k));
+    const S yf = fixed.step(u), yc = cap.step(u);
+    CHECK(yc == Approx(yf).epsilon(std::is_same_v<S, float> ? 1e-5 : 1e-13).margin(1e-6));
+  }
+  cap.reset();
+  Eigen::internal::set_is_malloc_allowed(true);
+  CHECK(g_eigen_assert_failures == 0);
+  CHECK(cap.state().isZero());
+}

@@ -10,13 +10,17 @@
 #include <cmath>
 #include <complex>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <catch2/catch.hpp>
 
 #include <Eigen/Eigenvalues>
 
+#include "magctl/model/presets/mou2002.hpp"
+#include "magctl/model/realisation.hpp"
 #include "magctl/observe/pole_placement.hpp"
+#include "support/check.hpp"
 
 using namespace magctl;
 using cd = std::complex<double>;
@@ -482,4 +486,116 @@ TEMPLATE_TEST_CASE("One-state systems", "[observe][pole_placement]", float, doub
   auto M = place_observer_poles(sys, p, ObserverForm::current);  // 0.9 − M·2·0.9 = 0.2
   REQUIRE(M.ok());
   CHECK(double((*M)(0)) == Approx(0.7 / 1.8).epsilon(10 * std::numeric_limits<S>::epsilon()));
+}
+
+namespace {
+/// The number printed just before `tail` in `text` (e.g. the distance before " apart").
+double number_before(std::string_view text, std::string_view tail) {
+  const auto end = text.find(tail);
+  if (end == std::string_view::npos) return -1;
+  auto begin = text.rfind(' ', end - 1);
+  return std::stod(std::string(text.substr(begin + 1, end - begin - 1)));
+}
+}  // namespace
+
+TEMPLATE_TEST_CASE("A refusal says which mode is cancelled and what to do", "[observe][pole_placement][errors]",
+                   float, double) {
+  using S = TestType;
+  SECTION("a realisation with delay states that B's zero at z = 0 cancels") {
+    // Box-Jenkins nb = 2, nf = 2, nk = 2: B/F realised with 2 states, then 2 delay states.
+    // G = (b0 z + b1)/(z (z² + f1 z + f2)) has 3 poles: one delay pole z = 0 is cancelled.
+    const auto b = Polynomial<S>::make({S(0.5), S(0.3)}).value();
+    const auto f = Polynomial<S>::make({S(1), S(-1.2), S(0.5)}).value();
+    const auto sys = realise_with_delay_states<2, 2>(b, f, S(1e-3)).value();
+    auto r = place_observer_poles(sys, {0.2, 0.3, 0.4, 0.5});
+    REQUIRE_FALSE(r.ok());
+    CHECK(r.error().code == ErrorCode::rank_deficient);
+    INFO(r.error().what());
+    CHECK(test::mentions(r.error(), "is unobservable: the pole z = 0 is cancelled by a zero at 0"));
+    CHECK(test::mentions(r.error(), "realise with realise_minimal"));
+    CHECK(place_observer_poles(realise_minimal<4>(b, f, 2, S(1e-3)).value(), {0.2, 0.3, 0.4}).ok());
+  }
+  SECTION("a mode C does not see: its state and pole are named") {
+    // A = diag(0.5, 0.8), C = [1 0], B = [1 1]: C adj(zI − A) B = z − 0.8, which cancels z = 0.8.
+    Mat<S, 2, 2> A;
+    A << S(0.5), S(0), S(0), S(0.8);
+    const auto sys =
+        DiscreteStateSpace<S, 2>::make(A, Mat<S, 2, 1>(S(1), S(1)), Mat<S, 1, 2>(S(1), S(0)), Mat<S, 1, 1>::Zero(), S(1))
+            .value();
+    auto r = place_observer_poles(sys, {0.3, 0.4});
+    REQUIRE_FALSE(r.ok());
+    INFO(r.error().what());
+    CHECK(test::mentions(r.error(), "state 2 is unobservable: the pole z = 0.8 is cancelled by a zero at 0.8"));
+  }
+  SECTION("weak observability: the near pole-zero pair and its distance") {
+    // A = diag(a, a + δ), B = C' = [1 1]: G = 1/(z − a) + 1/(z − a − δ) has its zero at a + δ/2,
+    // δ/2 from both poles; κ(O) ≈ 2.5/δ is above 1/√ε but the pair is not exactly cancelled.
+    const double delta = std::is_same_v<S, float> ? 3e-5 : 1e-9;
+    Mat<S, 2, 2> A;
+    A << S(0.5), S(0), S(0), S(0.5 + delta);
+    const auto sys =
+        DiscreteStateSpace<S, 2>::make(A, Mat<S, 2, 1>(S(1), S(1)), Mat<S, 1, 2>(S(1), S(1)), Mat<S, 1, 1>::Zero(), S(1))
+            .value();
+    auto r = place_observer_poles(sys, {0.3, 0.4});
+    REQUIRE_FALSE(r.ok());
+    INFO(r.error().what());
+    CHECK(test::mentions(r.error(), "weakly observable"));
+    CHECK(test::mentions(r.error(), "pole z = 0.5"));
+    const double distance = number_before(r.error().what(), " apart");
+    // |0.5 + δ/2 − pole|, pole = 0.5 or 0.5 + δ as represented in S.
+    CHECK(distance == Approx(delta / 2).epsilon(0.1));
+  }
+  SECTION("the current form on a model with a pole at z = 0") {
+    const auto b = Polynomial<S>::make({S(0.5), S(0.3)}).value();
+    const auto f = Polynomial<S>::make({S(1), S(-1.2), S(0.5)}).value();
+    const auto sys = realise_minimal<4>(b, f, 2, S(1e-3)).value();
+    auto r = place_observer_poles(sys, {0.2, 0.3, 0.4}, ObserverForm::current);
+    REQUIRE_FALSE(r.ok());
+    INFO(r.error().what());
+    CHECK(test::mentions(r.error(), "A is singular"));
+    CHECK(test::mentions(r.error(), "use the predictor form"));
+  }
+}
+
+TEMPLATE_TEST_CASE("Poles as braced lists of reals and as the presets' real arrays", "[observe][pole_placement]",
+                   float, double) {
+  using S = TestType;
+  namespace mou = presets::mou2002;
+  const auto model = mou::delay_free_state_space<S>();
+  const std::array<std::complex<S>, 2> zc{S(0.5), S(0.5)};
+  const auto by_complex = place_observer_poles(model, zc).value();
+  const auto by_list = place_observer_poles(model, {0.5, 0.5}).value();
+  CHECK(by_list == by_complex);  // the same design through another entry point
+  const std::array<S, 2> zr{S(0.5), S(0.5)};
+  CHECK(place_observer_poles(model, zr).value() == by_complex);
+  CHECK(place_observer_poles(model, {0.5, 0.5}, ObserverForm::current).value() ==
+        place_observer_poles(model, zc, ObserverForm::current).value());
+
+  const std::array<std::complex<S>, 2> sc{S(-5), S(-5)};
+  const auto s_complex = place_observer_poles_from_s(model, sc).value();
+  CHECK(place_observer_poles_from_s(model, mou::observer_s_poles<S>).value() == s_complex);
+  CHECK(place_observer_poles_from_s(model, {-5.0, -5.0}).value() == s_complex);
+
+  auto wrong = place_observer_poles(model, {0.5, 0.5, 0.5});
+  REQUIRE_FALSE(wrong.ok());
+  CHECK(wrong.error().code == ErrorCode::size_mismatch);
+  CHECK(test::mentions(wrong.error(), "3 poles given for a system of order 2"));
+}
+
+TEMPLATE_TEST_CASE("A capacity model (up_to<Max>) gets the fixed-size model's gain", "[observe][pole_placement][capacity]",
+                   float, double) {
+  using S = TestType;
+  Mat<S, 3, 3> A;
+  A << S(0.9), S(0.1), S(0), S(0), S(0.5), S(0.2), S(0.1), S(0), S(0.3);
+  const Mat<S, 3, 1> B(S(1), S(0.5), S(0.25));
+  const Mat<S, 1, 3> C(S(1), S(-1), S(2));
+  const auto fixed = DiscreteStateSpace<S, 3>::make(A, B, C, Mat<S, 1, 1>::Zero(), S(1)).value();
+  const auto cap = DiscreteStateSpace<S, up_to<6>>::make(A, B, C, Mat<S, 1, 1>::Zero(), S(1)).value();
+  for (auto form : {ObserverForm::predictor, ObserverForm::current}) {
+    const auto lf = place_observer_poles(fixed, {0.1, 0.2, 0.3}, form).value();
+    const auto lc = place_observer_poles(cap, {0.1, 0.2, 0.3}, form).value();
+    REQUIRE(lc.size() == 3);
+    for (int i = 0; i < 3; ++i) CHECK(double(lc(i)) == Approx(double(lf(i))).epsilon(std::is_same_v<S, float> ? 1e-4 : 1e-11));
+  }
+  CHECK(place_observer_poles(cap, {0.1, 0.2}).error().code == ErrorCode::size_mismatch);
 }

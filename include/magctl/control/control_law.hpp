@@ -32,12 +32,42 @@
 /// | `l.step(ctx)` noexcept → S     | the requested (unlimited) command u(k)              |
 /// | `cl.horizon()` noexcept → int  | h, the reference preview the law needs              |
 /// | `l.reset()`                    | back to the initial state                           |
+///
+/// A law that also has `cl.sample_time()` (the sliding-mode laws) is checked against the
+/// observer's model by `ObserverController::make` with `same_sample_time` (below).
+/// `N` may be a capacity `up_to<Max>` (core/types.hpp): the estimate then has a run-time size.
 
+#include <algorithm>
 #include <concepts>
+#include <limits>
 
 #include "magctl/core/types.hpp"
 
 namespace magctl {
+
+/// The relative tolerance within which two sample times count as the same: 1e-9 for double,
+/// 8 ε ≈ 9.5e-7 for float. Sample times reach a component by different roads (1/4000 and
+/// 0.00025, a value parsed from a file, T = 1/fs in float), and differ by a few ulps when they
+/// mean the same clock; a real mismatch (1/4000 against 1/1000, or 1 % off) is many orders of
+/// magnitude larger. For double, 1e-9 is 10⁷ ulps above rounding and still so tight that two
+/// clocks within it drift apart by one sample only after 10⁹ samples (3 days at 4 kHz); float
+/// cannot resolve 1e-9, so there the bound is a few ulps of T.
+template <Scalar S>
+[[nodiscard]] constexpr S sample_time_tolerance() noexcept {
+  if constexpr (sizeof(S) >= sizeof(double)) {
+    return S(1e-9);
+  } else {
+    return S(8) * std::numeric_limits<S>::epsilon();
+  }
+}
+
+/// True if |a − b| ≤ `sample_time_tolerance<S>()` · max(|a|, |b|).
+template <Scalar S>
+[[nodiscard]] constexpr bool same_sample_time(S a, S b) noexcept {
+  const S scale = std::max(a < S(0) ? -a : a, b < S(0) ? -b : b);
+  const S diff = a < b ? b - a : a - b;
+  return diff <= sample_time_tolerance<S>() * scale;
+}
 
 template <Scalar S, int N>
 struct LawContext {

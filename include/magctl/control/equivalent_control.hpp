@@ -35,6 +35,7 @@
 /// | g      | 1×N  | C (D ≠ 0) or C A^ρ (D = 0), divided by d      |
 /// | d      | 1    | D or C A^(ρ−1) B: the input's gain to y(k+h)  |
 ///
+/// N may be a capacity `up_to<Max>` (a model of run-time order).
 /// `compute` is O(N), `noexcept`, allocation-free, stateless. Source: Utkin, *Sliding Modes in
 /// Control and Optimization* (1992), ch. 2 (equivalent control); Slotine & Li (1991) §7.1;
 /// Åström & Wittenmark, *Computer-Controlled Systems* (1997), §5.5 (one-step-ahead / deadbeat
@@ -80,14 +81,15 @@ class EquivalentControl {
     } else {
       // Smallest ρ ≥ 1 with C A^(ρ−1) B ≠ 0 (relative to the norms involved).
       RowVec<S, N> cak = C;  // C A^(i)
-      Mat<S, N, N> ak = Mat<S, N, N>::Identity();
+      const Index n = model.order();
+      Mat<S, N, N> ak = Mat<S, N, N>::Identity(n, n);
       int rho = 0;
       S markov = S(0);
       const S tol_scale = S(64) * std::numeric_limits<S>::epsilon() * C.norm() * B.norm();
-      for (int i = 0; i < N; ++i) {
+      for (Index i = 0; i < n; ++i) {
         markov = cak.dot(B);
         if (std::abs(markov) > tol_scale * ak.norm()) {
-          rho = i + 1;
+          rho = static_cast<int>(i) + 1;
           break;
         }
         cak = (cak * A).eval();
@@ -95,7 +97,7 @@ class EquivalentControl {
       }
       if (rho == 0)
         return make_error(ErrorCode::rank_deficient,
-                          "EquivalentControl: D = 0 and C A^i B = 0 for i < N = ", N,
+                          "EquivalentControl: D = 0 and C A^i B = 0 for i < N = ", n,
                           ": the input never reaches the output (relative degree undefined)");
       ec.horizon_ = rho;
       g = (cak * A).eval();  // C A^ρ
@@ -110,7 +112,15 @@ class EquivalentControl {
     // Zero dynamics A − B g/d must be strictly stable.
     const Mat<S, N, N> az = A - B * ec.state_gain_;
     // Heap-free (core/spectral.hpp): Eigen's EigenSolver would pull malloc into firmware.
-    const S worst = spectral_radius_of<S, N>(az);
+    S worst;
+    if constexpr (is_capacity<N>) {
+      // n×n inside a Max×Max block diagonal [az 0; 0 0]: the same spectral radius.
+      Mat<S, capacity<N>, capacity<N>> padded = Mat<S, capacity<N>, capacity<N>>::Zero();
+      padded.topLeftCorner(az.rows(), az.cols()) = az;
+      worst = spectral_radius_of<S, capacity<N>>(padded);
+    } else {
+      worst = spectral_radius_of<S, N>(az);
+    }
     ec.zero_radius_ = worst;
     if (!(worst < S(1)))
       return make_error(ErrorCode::unstable, "EquivalentControl: the model has a zero with |z| = ", worst,
@@ -135,7 +145,7 @@ class EquivalentControl {
  private:
   EquivalentControl() noexcept = default;
 
-  RowVec<S, N> state_gain_ = RowVec<S, N>::Zero();
+  RowVec<S, N> state_gain_ = zero_matrix<S, 1, N>(1, 0);
   S inv_gain_ = S(0);
   S input_gain_ = S(0);
   S zero_radius_ = S(0);

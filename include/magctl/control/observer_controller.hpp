@@ -45,7 +45,9 @@
 ///   on the u(k) being computed — an algebraic loop.
 /// Construction-time checks (`make`): `measure_first` refuses an observer model with D ≠ 0
 /// (y(k) would depend on u(k)); a law needing x̂(k|k) needs an observer whose estimate uses
-/// y(k) (current form, D = 0); h ≤ MaxHorizon.
+/// y(k) (current form, D = 0); h ≤ MaxHorizon; the observer's and the law's sample times
+/// agree (`same_sample_time`, when both expose one: relative 1e-9 in double, 8 ε in float).
+/// Observer and law may have a run-time order (state dimension `up_to<Max>`).
 ///
 /// Faults of the last step: the observer's and the limiter's flags, plus
 /// `non_finite_input` when r or y was not finite. A non-finite y is not folded in (the
@@ -69,8 +71,10 @@
 ///
 /// `step` is O(N²), `noexcept`, allocation-free, no virtual calls. Models `Controller`.
 
+#include <algorithm>
 #include <array>
 #include <bit>
+#include <cmath>
 #include <concepts>
 #include <cstddef>
 #include <limits>
@@ -141,6 +145,20 @@ class ObserverController {
           return make_error(ErrorCode::invalid_argument,
                             "ObserverController: the law needs x(k|k) but the observer's estimate does not "
                             "use y(k) (use ObserverForm::current)");
+      }
+    }
+    if constexpr (requires { law.sample_time(); observer.model().sample_time(); }) {
+      const S t_obs = observer.model().sample_time();
+      const S t_law = law.sample_time();
+      if (!same_sample_time(t_obs, t_law)) {
+        constexpr int digits = std::numeric_limits<S>::max_digits10;
+        Error e = make_error(ErrorCode::invalid_argument, "ObserverController: the observer's sample_time = ");
+        e.message.append(t_obs, digits);
+        e.message << " differs from the law's sample_time = ";
+        e.message.append(t_law, digits);
+        e.message << " (relative difference " << std::abs(t_obs - t_law) / std::max(std::abs(t_obs), std::abs(t_law))
+                  << "): make both from models of the same T";
+        return e;
       }
     }
     const int h = law.horizon();

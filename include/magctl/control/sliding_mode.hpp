@@ -45,7 +45,10 @@
 /// `step` is O(N), `noexcept`, allocation-free; parameters are validated by `make` and by
 /// `set_switching` (all or nothing).
 
+#include <algorithm>
+#include <cmath>
 #include <concepts>
+#include <limits>
 #include <string_view>
 
 #include "magctl/control/control_law.hpp"
@@ -67,13 +70,23 @@ struct SlidingModeParams {
 };
 
 namespace detail {
-/// A part's sample time must equal the model's: `who: what = T differs from the model's …`.
+/// A part's sample time must equal the model's (to `sample_time_tolerance`): `who: what = T
+/// differs from the model's …`, both printed with max_digits10 of S (17 for double, 9 for
+/// float; `Message` prints at most 15 decimals, i.e. 11 significant digits for T ≈ 1e-4 — still
+/// 100 times finer than the tolerance, so two values it refuses never print alike), and their
+/// relative difference.
 template <Scalar S>
 [[nodiscard]] Status same_sample_time(std::string_view who, std::string_view what, S given, S model) noexcept {
-  if (given != model)
-    return make_error(ErrorCode::invalid_argument, who, ": ", what, " = ", given, " differs from the model's sample_time = ",
-                      model);
-  return {};
+  if (magctl::same_sample_time(given, model)) return {};
+  constexpr int digits = std::numeric_limits<S>::max_digits10;
+  Error e = make_error(ErrorCode::invalid_argument, who, ": ", what, " = ");
+  e.message.append(given, digits);
+  e.message << " differs from the model's sample_time = ";
+  e.message.append(model, digits);
+  const S scale = std::max(std::abs(given), std::abs(model));
+  e.message << " (relative difference " << std::abs(given - model) / scale << " > " << sample_time_tolerance<S>()
+            << ")";
+  return e;
 }
 }  // namespace detail
 
@@ -194,6 +207,8 @@ class BasicSlidingModeLaw {
     return term_.twisting();
   }
   [[nodiscard]] const Params& params() const noexcept { return p_; }
+  /// T of the model the law was made for (seconds).
+  [[nodiscard]] S sample_time() const noexcept { return model_.sample_time(); }
 
  private:
   BasicSlidingModeLaw(const Params& p, const Surface& s, const EquivalentControl<S, N>& eq, const Term& t,

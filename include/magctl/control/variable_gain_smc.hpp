@@ -250,9 +250,7 @@ struct VariableGainReaching {
    private:
     term(const Params& p, const DiscreteStateSpace<S, N, 1, 1>& model, S direction) noexcept
         : sw_(VariableGainSwitching<S, Layer>::make(p).value()), a_(model.A()), b_(model.B().col(0)),
-          direction_(direction) {
-      xm_.setZero();
-    }
+          direction_(direction), xm_(zero_vector<S, N>(model.order())) {}
 
     VariableGainSwitching<S, Layer> sw_;
     Mat<S, N, N> a_;

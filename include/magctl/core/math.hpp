@@ -57,11 +57,26 @@ namespace detail {
 /// multiply-add per term so that every compiler contracts them to FMAs and inlines them (GCC
 /// may call the general Eigen product assignment out of line; clang does not fuse across
 /// Eigen's expression nodes). The result is computed into a new vector: x may alias it.
+/// The result type keeps x's capacity (MaxRowsAtCompileTime): a run-time-size x (`up_to<Max>`)
+/// gives an inline vector of the same capacity, never a heap one; a fixed x a fixed one.
+template <class X>
+using AffineResult = Eigen::Matrix<typename X::Scalar, X::RowsAtCompileTime, 1, Eigen::ColMajor,
+                                   X::MaxRowsAtCompileTime, 1>;
+template <class X>
+[[gnu::always_inline]] inline void size_like(AffineResult<X>& out, const X& x) noexcept {
+  if constexpr (X::RowsAtCompileTime == Eigen::Dynamic) {
+    out.resize(x.size());
+  } else {
+    (void)out;
+    (void)x;
+  }
+}
 template <class M, class X, class B>
 [[nodiscard, gnu::always_inline]] inline auto affine(const M& m, const X& x, const B& b,
                                                     typename X::Scalar u) noexcept {
   using S = typename X::Scalar;
-  Eigen::Matrix<S, X::RowsAtCompileTime, 1> out;
+  AffineResult<X> out;
+  size_like<X>(out, x);
   for (Index i = 0; i < x.size(); ++i) {
     S acc = b.coeff(i) * u;
     for (Index j = 0; j < x.size(); ++j) acc = m.coeff(i, j) * x.coeff(j) + acc;
@@ -73,7 +88,8 @@ template <class M, class X, class B, class L>
 [[nodiscard, gnu::always_inline]] inline auto affine(const M& m, const X& x, const B& b, typename X::Scalar u,
                                                     const L& l, typename X::Scalar y) noexcept {
   using S = typename X::Scalar;
-  Eigen::Matrix<S, X::RowsAtCompileTime, 1> out;
+  AffineResult<X> out;
+  size_like<X>(out, x);
   for (Index i = 0; i < x.size(); ++i) {
     S acc = b.coeff(i) * u + l.coeff(i) * y;
     for (Index j = 0; j < x.size(); ++j) acc = m.coeff(i, j) * x.coeff(j) + acc;

@@ -19,12 +19,19 @@
 /// | x      | N    | state                         |
 /// | u, y   | M, P | input, output                 |
 ///
-/// All sizes are compile-time; every matrix lives inside the object (no heap, ever).
-/// `make` validates once (finite entries, finite sample time T > 0); a made model is always
-/// valid. `DiscretePlant::step` is O(N²), `noexcept`, allocation-free, and has direct
+/// Sizes are compile-time, except that the state dimension N of `DiscreteStateSpace`,
+/// `ContinuousStateSpace` and `DiscretePlant` may be a capacity `up_to<Max>` (core/types.hpp):
+/// the order n ≤ Max is then set at run time by the matrices given to `make` (`order()` says
+/// it). Either way every matrix lives inside the object (no heap, ever).
+/// `make` takes any Eigen matrix expression (a fixed-size matrix, a `MatrixXd`, a block) and
+/// checks its size before it copies anything: A n×n, B n×M, C P×n, D P×M with n = N (or
+/// 1 ≤ n ≤ Max), else an `Error` (`size_mismatch`) naming the matrix, the size expected and the
+/// size given. It validates once (finite entries, finite sample time T > 0); a made model is
+/// always valid. `DiscretePlant::step` is O(N²), `noexcept`, allocation-free, and has direct
 /// feedthrough when D ≠ 0 (y(k) depends on u(k)).
 
 #include <cmath>
+#include <type_traits>
 
 #include <Eigen/Core>
 
@@ -48,12 +55,46 @@ template <class DA, class DB, class DC, class DD>
   return {};
 }
 
+/// Checks the sizes of A, B, C, D against a model with state dimension N (a capacity allows any
+/// order 1 ≤ n ≤ Max, taken from A), M inputs and P outputs; names the first wrong one.
+template <int N, int M, int P, class DA, class DB, class DC, class DD>
+[[nodiscard]] Status check_abcd_sizes(const char* who, const Eigen::MatrixBase<DA>& A, const Eigen::MatrixBase<DB>& B,
+                                      const Eigen::MatrixBase<DC>& C, const Eigen::MatrixBase<DD>& D) noexcept {
+  Index n = N;
+  if constexpr (is_capacity<N>) {
+    n = A.rows();
+    if (A.rows() != A.cols())
+      return make_error(ErrorCode::size_mismatch, who, ": matrix A is ", A.rows(), "x", A.cols(), ", expected square");
+    if (n < 1 || n > capacity<N>)
+      return make_error(ErrorCode::size_mismatch, who, ": matrix A is ", A.rows(), "x", A.cols(),
+                        ", expected an order between 1 and the capacity ", capacity<N>);
+  }
+  const auto wrong = [&](const char* name, Index r, Index c, Index gr, Index gc) {
+    return make_error(ErrorCode::size_mismatch, who, ": matrix ", name, " is ", gr, "x", gc, ", expected ", r, "x", c);
+  };
+  if (A.rows() != n || A.cols() != n) return wrong("A", n, n, A.rows(), A.cols());
+  if (B.rows() != n || B.cols() != M) return wrong("B", n, M, B.rows(), B.cols());
+  if (C.rows() != P || C.cols() != n) return wrong("C", P, n, C.rows(), C.cols());
+  if (D.rows() != P || D.cols() != M) return wrong("D", P, M, D.rows(), D.cols());
+  return {};
+}
+
+/// An Eigen dense expression (a matrix, a block, a product, a constant...), taken by its own
+/// type so that overload resolution prefers it to a conversion into the model's matrix types.
+template <class T>
+concept EigenMatrix = std::is_base_of_v<Eigen::MatrixBase<T>, T>;
+
+template <class S, class... Ds>
+inline constexpr bool same_scalar = (std::is_same_v<S, typename Ds::Scalar> && ...);
+
 }  // namespace detail
 
 /// x(k+1) = A x(k) + B u(k), y(k) = C x(k) + D u(k), sampled every `sample_time()` seconds.
+/// `states` is N (negative for a capacity `up_to<Max>`); `order()` is the number of states n.
 template <Scalar S, int N, int M = 1, int P = 1>
 class DiscreteStateSpace {
-  static_assert(N >= 1 && M >= 1 && P >= 1, "state, input and output dimensions must be >= 1");
+  static_assert((N >= 1 || is_capacity<N>) && M >= 1 && P >= 1,
+                "state, input and output dimensions must be >= 1 (or a capacity up_to<Max> for the states)");
 
  public:
   using scalar_type = S;
@@ -65,9 +106,19 @@ class DiscreteStateSpace {
   using MatC = Mat<S, P, N>;
   using MatD = Mat<S, P, M>;
 
-  /// Validates finite A, B, C, D and a finite sample time T > 0 (seconds).
+  /// Validates the sizes (see the file comment), finite A, B, C, D and a finite sample time
+  /// T > 0 (seconds).
   [[nodiscard]] static Result<DiscreteStateSpace> make(const MatA& A, const MatB& B, const MatC& C,
                                                        const MatD& D, S sample_time) noexcept {
+    return make<MatA, MatB, MatC, MatD>(A, B, C, D, sample_time);
+  }
+  /// As above, from any Eigen expressions of the scalar S (sizes checked before anything is copied).
+  template <detail::EigenMatrix DA, detail::EigenMatrix DB, detail::EigenMatrix DC, detail::EigenMatrix DD>
+  [[nodiscard]] static Result<DiscreteStateSpace> make(const DA& A, const DB& B, const DC& C, const DD& D,
+                                                       S sample_time) noexcept {
+    static_assert(detail::same_scalar<S, DA, DB, DC, DD>,
+                  "DiscreteStateSpace::make: the matrices must have the model's scalar type (use .cast<S>())");
+    MAGCTL_TRY((detail::check_abcd_sizes<N, M, P>("DiscreteStateSpace", A, B, C, D)));
     MAGCTL_TRY(detail::check_finite_abcd("DiscreteStateSpace", A, B, C, D));
     if (!is_finite(sample_time))
       return make_error(ErrorCode::non_finite, "DiscreteStateSpace: sample_time = ", sample_time,
@@ -75,9 +126,17 @@ class DiscreteStateSpace {
     if (!(sample_time > S(0)))
       return make_error(ErrorCode::invalid_argument, "DiscreteStateSpace: sample_time = ", sample_time,
                         " must be > 0");
-    return DiscreteStateSpace(A, B, C, D, sample_time);
+    return DiscreteStateSpace(MatA(A), MatB(B), MatC(C), MatD(D), sample_time);
   }
 
+  /// n: the number of states (N, or the run-time order of a capacity model).
+  [[nodiscard]] Index order() const noexcept {
+    if constexpr (is_capacity<N>) {
+      return a_.rows();
+    } else {
+      return N;
+    }
+  }
   [[nodiscard]] const MatA& A() const noexcept { return a_; }
   [[nodiscard]] const MatB& B() const noexcept { return b_; }
   [[nodiscard]] const MatC& C() const noexcept { return c_; }
@@ -99,7 +158,8 @@ class DiscreteStateSpace {
 /// ẋ = A x + B u, y = C x + D u.
 template <Scalar S, int N, int M = 1, int P = 1>
 class ContinuousStateSpace {
-  static_assert(N >= 1 && M >= 1 && P >= 1, "state, input and output dimensions must be >= 1");
+  static_assert((N >= 1 || is_capacity<N>) && M >= 1 && P >= 1,
+                "state, input and output dimensions must be >= 1 (or a capacity up_to<Max> for the states)");
 
  public:
   using scalar_type = S;
@@ -111,11 +171,28 @@ class ContinuousStateSpace {
   using MatC = Mat<S, P, N>;
   using MatD = Mat<S, P, M>;
 
-  /// Validates finite A, B, C, D.
+  /// Validates the sizes (see the file comment) and finite A, B, C, D.
   [[nodiscard]] static Result<ContinuousStateSpace> make(const MatA& A, const MatB& B, const MatC& C,
                                                          const MatD& D) noexcept {
+    return make<MatA, MatB, MatC, MatD>(A, B, C, D);
+  }
+  /// As above, from any Eigen expressions of the scalar S (sizes checked before anything is copied).
+  template <detail::EigenMatrix DA, detail::EigenMatrix DB, detail::EigenMatrix DC, detail::EigenMatrix DD>
+  [[nodiscard]] static Result<ContinuousStateSpace> make(const DA& A, const DB& B, const DC& C, const DD& D) noexcept {
+    static_assert(detail::same_scalar<S, DA, DB, DC, DD>,
+                  "ContinuousStateSpace::make: the matrices must have the model's scalar type (use .cast<S>())");
+    MAGCTL_TRY((detail::check_abcd_sizes<N, M, P>("ContinuousStateSpace", A, B, C, D)));
     MAGCTL_TRY(detail::check_finite_abcd("ContinuousStateSpace", A, B, C, D));
-    return ContinuousStateSpace(A, B, C, D);
+    return ContinuousStateSpace(MatA(A), MatB(B), MatC(C), MatD(D));
+  }
+
+  /// n: the number of states (N, or the run-time order of a capacity model).
+  [[nodiscard]] Index order() const noexcept {
+    if constexpr (is_capacity<N>) {
+      return a_.rows();
+    } else {
+      return N;
+    }
   }
 
   [[nodiscard]] const MatA& A() const noexcept { return a_; }
@@ -136,6 +213,7 @@ class ContinuousStateSpace {
 /// A SISO discrete model run sample by sample; models the `Plant` concept.
 ///
 /// `step(u)` returns y(k) = C x(k) + D u(k) and then advances x(k+1) = A x(k) + B u(k).
+/// N may be a capacity `up_to<Max>` (the model's run-time order; the state stays inline).
 /// Non-finite inputs are not screened here: a plant is a simulation of physics, and a NaN fed
 /// to it is the caller's bug, which the state then shows.
 template <Scalar S, int N>
@@ -145,9 +223,15 @@ class DiscretePlant {
   static constexpr int states = N;
   using Model = DiscreteStateSpace<S, N, 1, 1>;
 
-  /// A plant at rest in `x0` (zero by default); `x0` must be finite.
-  [[nodiscard]] static Result<DiscretePlant> make(const Model& model,
-                                                  const Vec<S, N>& x0 = Vec<S, N>::Zero()) noexcept {
+  /// A plant at rest in x = 0.
+  [[nodiscard]] static Result<DiscretePlant> make(const Model& model) noexcept {
+    return make(model, zero_vector<S, N>(model.order()));
+  }
+  /// A plant at rest in `x0`; `x0` must be finite and have the model's order.
+  [[nodiscard]] static Result<DiscretePlant> make(const Model& model, const Vec<S, N>& x0) noexcept {
+    if (x0.size() != model.order())
+      return make_error(ErrorCode::size_mismatch, "DiscretePlant: initial state x0 has ", x0.size(),
+                        " entries, the model has ", model.order(), " states");
     if (!is_finite(x0))
       return make_error(ErrorCode::non_finite, "DiscretePlant: initial state x0 has a non-finite entry");
     return DiscretePlant(model, x0);
@@ -172,8 +256,17 @@ class DiscretePlant {
 
   /// Back to the initial state given to `make`.
   void reset() noexcept { reset(x0_); }
-  /// Back to `x0` (kept as the new initial state).
+  /// Back to `x0` (kept as the new initial state); an `x0` whose size is not the model's
+  /// order (possible only for a capacity N) resets to zero.
   void reset(const Vec<S, N>& x0) noexcept {
+    if constexpr (is_capacity<N>) {
+      if (x0.size() != model_.order()) {
+        x0_.setZero(model_.order());
+        x_ = x0_;
+        y_ = S(0);
+        return;
+      }
+    }
     x0_ = x0;
     x_ = x0;
     y_ = model_.C().row(0).dot(x_);

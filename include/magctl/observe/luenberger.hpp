@@ -94,6 +94,8 @@
 /// `make` validates once: finite gain, and stable error dynamics — spectral radius of A − L C
 /// (predictor) or A − M C A (current) < 1 — else an `Error` naming the spectral radius.
 /// `correct`, `predict` and `step` are `noexcept`, O(N²), allocation-free, branch-light.
+/// N may be a capacity `up_to<Max>` (core/types.hpp): the order is then the model's run-time
+/// order, every vector is inline storage of Max entries, and the same guarantees hold.
 /// Feedthrough: `estimate()` after `correct(y(k))` depends on y(k) (current form, D = 0) or on
 /// nothing of sample k; it never depends on u(k).
 
@@ -125,11 +127,19 @@ enum class ObserverForm { predictor, current };
 
 namespace detail::obs {
 
-/// Largest eigenvalue magnitude of a fixed-size square matrix (NaN if it has non-finite entries).
+/// Largest eigenvalue magnitude of a square matrix (NaN if it has non-finite entries).
 template <Scalar S, int N>
 [[nodiscard]] S spectral_radius(const Mat<S, N, N>& m) noexcept {
   // Heap-free (core/spectral.hpp): Eigen's EigenSolver would pull malloc into firmware.
-  return spectral_radius_of<S, N>(m);
+  if constexpr (is_capacity<N>) {
+    // n×n inside a Max×Max block diagonal [m 0; 0 0]: the same spectral radius (the padding
+    // adds eigenvalues 0), one instantiation per capacity.
+    Mat<S, capacity<N>, capacity<N>> padded = Mat<S, capacity<N>, capacity<N>>::Zero();
+    padded.topLeftCorner(m.rows(), m.cols()) = m;
+    return spectral_radius_of<S, capacity<N>>(padded);
+  } else {
+    return spectral_radius_of<S, N>(m);
+  }
 }
 
 /// The matrix whose eigenvalues govern the estimation error of `form` with `gain`.
@@ -151,8 +161,8 @@ template <Scalar S, int N>
 /// The observer's state, visible for logging; `reset` restores it.
 template <Scalar S, int N>
 struct LuenbergerState {
-  Vec<S, N> prior = Vec<S, N>::Zero();      ///< x̂(k|k−1): the predictor's state, the current form's x̄(k)
-  Vec<S, N> posterior = Vec<S, N>::Zero();  ///< x̂(k|k): current form only (equals prior in the predictor)
+  Vec<S, N> prior = zero_vector<S, N>(0);      ///< x̂(k|k−1): the predictor's state, the current form's x̄(k)
+  Vec<S, N> posterior = zero_vector<S, N>(0);  ///< x̂(k|k): current form only (equals prior in the predictor)
   S innovation = S(0);  ///< of the last correct/predict pair
   S y = S(0);           ///< y(k) of a pending correct()
   bool measured = false;   ///< a finite y(k) was folded in this sample
@@ -162,7 +172,7 @@ struct LuenbergerState {
 /// Luenberger observer of a SISO discrete plant; models the `Observer` concept.
 template <Scalar S, int N, ObserverForm Form = ObserverForm::predictor>
 class LuenbergerObserver {
-  static_assert(N >= 1, "an observer needs at least one state");
+  static_assert(N >= 1 || is_capacity<N>, "an observer needs at least one state");
   static constexpr bool predictor = Form == ObserverForm::predictor;
 
  public:
@@ -292,15 +302,20 @@ class LuenbergerObserver {
   [[nodiscard]] S error_spectral_radius() const noexcept { return rho_; }
   [[nodiscard]] const State& state() const noexcept { return st_; }
 
+  /// Back to x̂ = 0 with no sample pending.
+  void reset() noexcept { reset(zero_vector<S, N>(model_.order())); }
   /// Back to the estimate `x0` (x̂(0|−1) = x̄(0) = x0) with no sample pending. A non-finite
-  /// `x0` resets to zero and raises `Fault::non_finite_input`.
-  void reset(const Vector& x0 = Vector::Zero()) noexcept {
+  /// `x0` (or, for a capacity N, one whose size is not the model's order) resets to zero and
+  /// raises `Fault::non_finite_input`.
+  void reset(const Vector& x0) noexcept {
     faults_ = Fault::none;
     st_ = State{};
-    if (is_finite(x0)) {
+    bool size_ok = true;
+    if constexpr (is_capacity<N>) size_ok = x0.size() == model_.order();
+    if (size_ok && is_finite(x0)) {
       st_.prior = x0;
     } else {
-      st_.prior.setZero();
+      st_.prior = zero_vector<S, N>(model_.order());
       faults_ = Fault::non_finite_input;
     }
     st_.posterior = st_.prior;
@@ -346,6 +361,9 @@ class LuenbergerObserver {
   }
 
   [[nodiscard]] static Result<S> validate_gain(const Model& plant, const Vector& gain) noexcept {
+    if (gain.size() != plant.order())
+      return make_error(ErrorCode::size_mismatch, "LuenbergerObserver: gain has ", gain.size(),
+                        " entries, the model has ", plant.order(), " states");
     if (!is_finite(gain))
       return make_error(ErrorCode::non_finite, "LuenbergerObserver: gain has a non-finite entry");
     const S rho = detail::obs::spectral_radius<S, N>(detail::obs::error_dynamics(plant, gain, Form));
@@ -362,7 +380,7 @@ class LuenbergerObserver {
   bool feedthrough_;
   S rho_;
   // derived coefficient (predictor): G = B − L D
-  Vector g_ = Vector::Zero();
+  Vector g_ = zero_vector<S, N>(0);
   // state
   State st_{};
   Fault faults_ = Fault::none;

@@ -43,6 +43,7 @@
 #include <array>
 #include <cmath>
 #include <complex>
+#include <initializer_list>
 #include <limits>
 #include <span>
 #include <type_traits>
@@ -53,6 +54,8 @@
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/eigenvalues.hpp"
+#include "magctl/model/polynomial.hpp"
 #include "magctl/model/state_space.hpp"
 #include "magctl/observe/luenberger.hpp"
 
@@ -88,10 +91,11 @@ inline const char* scalar_name(int bytes) noexcept { return bytes == 4 ? "float"
 
 /// Checks the count, finiteness and conjugate pairing of `poles`, grouping them into factors.
 template <Scalar S, int N>
-[[nodiscard]] Result<PoleFactors<S, N>> pair_poles(std::span<const std::complex<S>> poles, const char* who) noexcept {
-  if (poles.size() != static_cast<std::size_t>(N))
-    return make_error(ErrorCode::size_mismatch, who, ": ", poles.size(), " poles given for a system of order ", N,
-                      " (need exactly ", N, ")");
+[[nodiscard]] Result<PoleFactors<S, N>> pair_poles(std::span<const std::complex<S>> poles, const char* who,
+                                                   int n = N) noexcept {
+  if (poles.size() != static_cast<std::size_t>(n))
+    return make_error(ErrorCode::size_mismatch, who, ": ", poles.size(), " poles given for a system of order ", n,
+                      " (need exactly ", n, ")");
   for (std::size_t i = 0; i < poles.size(); ++i)
     if (!is_finite(poles[i].real()) || !is_finite(poles[i].imag()))
       return make_error(ErrorCode::non_finite, who, ": pole ", i, " is not finite");
@@ -99,7 +103,7 @@ template <Scalar S, int N>
   const S eps = std::numeric_limits<S>::epsilon();
   std::array<bool, N> used{};
   PoleFactors<S, N> out;
-  for (int i = 0; i < N; ++i) {
+  for (int i = 0; i < n; ++i) {
     if (used[static_cast<std::size_t>(i)]) continue;
     const std::complex<S> p = poles[static_cast<std::size_t>(i)];
     const S tol = S(100) * eps * std::max(S(1), std::abs(p));
@@ -109,7 +113,7 @@ template <Scalar S, int N>
       continue;
     }
     int partner = -1;
-    for (int j = i + 1; j < N && partner < 0; ++j)
+    for (int j = i + 1; j < n && partner < 0; ++j)
       if (!used[static_cast<std::size_t>(j)] && std::abs(poles[static_cast<std::size_t>(j)] - std::conj(p)) <= tol)
         partner = j;
     if (partner < 0)
@@ -184,38 +188,158 @@ template <Scalar S, int N>
   return c;
 }
 
+/// The transmission zeros of the SISO model (A, b, c, d): eigenvalues of A − b c/d when d ≠ 0,
+/// else the roots of c adj(zI − A) b, whose coefficients c M_k b come from the Faddeev–LeVerrier
+/// recursion M₁ = I, M_k = A M_{k−1} + a_{k−1} I (a_k of det(zI − A)). For diagnostics only.
+template <Scalar S, int N>
+[[nodiscard]] int model_zeros(const Mat<S, N, N>& A, const Mat<S, N, 1>& b, const Mat<S, 1, N>& c, S d,
+                              std::array<std::complex<S>, capacity<N>>& out) noexcept {
+  const Index n = A.rows();
+  constexpr int Max = capacity<N>;
+  if (d != S(0)) {
+    Mat<S, N, N> az = A;
+    az.noalias() -= (b * c) / d;
+    std::array<S, Max> re{}, im{};
+    if (!magctl::detail::real_eigenvalues(az.data(), n, false, re.data(), im.data())) return 0;
+    for (Index i = 0; i < n; ++i)
+      out[static_cast<std::size_t>(i)] = {re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]};
+    return static_cast<int>(n);
+  }
+  std::array<S, Max + 1> num{};  // num[k]: coefficient of z^(n−k), k = 0..n
+  Mat<S, N, N> m = Mat<S, N, N>::Identity(n, n);
+  for (Index k = 1; k <= n; ++k) {
+    num[static_cast<std::size_t>(k)] = (c * m * b)(0, 0);
+    const Mat<S, N, N> am = A * m;
+    const S ak = -am.trace() / S(k);
+    m = am;
+    m.diagonal().array() += ak;
+  }
+  Index lead = 1;
+  while (lead <= n && num[static_cast<std::size_t>(lead)] == S(0)) ++lead;
+  if (lead > n) return 0;
+  auto poly = Polynomial<S, Max + 1>::make(
+      std::span<const S>(num.data() + lead, static_cast<std::size_t>(n + 1 - lead)));
+  if (!poly) return 0;
+  const auto r = poly->roots();
+  for (Index i = 0; i < r.size(); ++i) out[static_cast<std::size_t>(i)] = r[i];
+  return static_cast<int>(r.size());
+}
+
+/// Appends why (A, c) is (nearly) unobservable: the state the null direction v of O lies on,
+/// and the pole–zero pair of the model (A, b, c_model, d) that is nearest (the cancelled or
+/// nearly cancelled mode), with their distance, and what to do.
+template <Scalar S, int N, class V>
+void explain_unobservable(Error& e, const Mat<S, N, N>& A, const Mat<S, N, 1>& b, const Mat<S, 1, N>& c_model, S d,
+                          const V& v, bool unobservable, bool current, const char* var) noexcept {
+  const Index n = A.rows();
+  constexpr int Max = capacity<N>;
+  Index state = 0;
+  for (Index i = 1; i < n; ++i)
+    if (std::abs(v(i)) > std::abs(v(state))) state = i;
+  Mat<S, N, N> work = A;
+  std::array<S, Max> re{}, im{};
+  if (!magctl::detail::real_eigenvalues(work.data(), n, false, re.data(), im.data())) return;
+  if (current) {  // (A, C A) also fails when A is singular: a pole at 0
+    for (Index i = 0; i < n; ++i)
+      if (std::hypot(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]) <=
+          S(16) * std::numeric_limits<S>::epsilon() * std::max(S(1), A.norm())) {
+        e.message << ": A is singular (a pole at z = 0, e.g. a dead-time state); use the predictor form";
+        return;
+      }
+  }
+  std::array<std::complex<S>, Max> zeros{};
+  const int nz = model_zeros<S, N>(A, b, c_model, d, zeros);
+  S best = std::numeric_limits<S>::infinity();
+  std::complex<S> pole{}, zero{};
+  for (Index i = 0; i < n; ++i)
+    for (int j = 0; j < nz; ++j) {
+      const std::complex<S> p(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
+      const S dist = std::abs(p - zeros[static_cast<std::size_t>(j)]);
+      if (dist < best) {
+        best = dist;
+        pole = p;
+        zero = zeros[static_cast<std::size_t>(j)];
+      }
+    }
+  const auto put = [&](std::complex<S> z) {
+    e.message << z.real();
+    if (z.imag() != S(0)) e.message << (z.imag() < S(0) ? " - " : " + ") << std::abs(z.imag()) << "j";
+  };
+  if (unobservable) {
+    e.message << ": state " << state + 1 << " is unobservable";
+    if (nz > 0) {
+      e.message << ": the pole " << var << " = ";
+      put(pole);
+      e.message << " is cancelled by a zero at ";
+      put(zero);
+    }
+    e.message << "; realise with realise_minimal";
+  } else {
+    e.message << ": weakly observable (state " << state + 1 << ")";
+    if (nz > 0) {
+      e.message << ": pole " << var << " = ";
+      put(pole);
+      e.message << " and zero ";
+      put(zero);
+      e.message << " are " << best << " apart";
+    }
+  }
+}
+
+/// What `ackermann` needs to explain a refusal: the model's b, c and d (c, not C A, in the
+/// current form), and the variable of its plane.
+template <Scalar S, int N>
+struct DiagnosisModel {
+  const Mat<S, N, 1>& b;
+  const Mat<S, 1, N>& c;
+  S d;
+  bool current;
+  const char* var;
+};
+
 /// Ackermann: φ(A) O⁻¹ e_N for the pair (A, c), O = [c; c A; …]. `pair_name` labels O in errors.
+/// N may be a capacity: the order is then A's run-time size (every matrix inline).
 template <Scalar S, int N>
 [[nodiscard]] Result<Vec<S, N>> ackermann(const Mat<S, N, N>& A, const Mat<S, 1, N>& c,
-                                          const std::array<S, N + 1>& phi, const char* who,
-                                          const char* pair_name) noexcept {
-  Mat<S, N, N> o;
+                                          const std::array<S, capacity<N> + 1>& phi, const char* who,
+                                          const char* pair_name, const DiagnosisModel<S, N>& model) noexcept {
+  const Index n = A.rows();
+  Mat<S, N, N> o = zero_matrix<S, N, N>(n, n);
   o.row(0) = c;
-  for (int i = 1; i < N; ++i) o.row(i) = o.row(i - 1) * A;
+  for (Index i = 1; i < n; ++i) o.row(i) = o.row(i - 1) * A;
 
   const S limit = max_observability_condition<S>();
   if (!is_finite(o))
     return make_error(ErrorCode::non_finite, who, ": the observability matrix of ", pair_name,
                       " overflowed (powers of A too large for ", scalar_name(static_cast<int>(sizeof(S))), ")");
-  Eigen::JacobiSVD<Mat<S, N, N>> svd(o, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  // O is square: a run-time-size O needs no QR preconditioner (Eigen would instantiate one,
+  // a column-pivoting QR, for every dynamic size — compile time, no benefit).
+  using Svd = std::conditional_t<is_capacity<N>, Eigen::JacobiSVD<Mat<S, N, N>, Eigen::NoQRPreconditioner>,
+                                 Eigen::JacobiSVD<Mat<S, N, N>>>;
+  Svd svd(o, Eigen::ComputeFullU | Eigen::ComputeFullV);
   if (svd.info() != Eigen::Success)
     return make_error(ErrorCode::not_converged, who, ": the SVD of the observability matrix failed");
   const Vec<S, N> sv = svd.singularValues();
-  const S smin = sv(N - 1);
+  const S smin = sv(n - 1);
   const S cond = smin > S(0) ? sv(0) / smin : std::numeric_limits<S>::infinity();
-  if (!(cond <= limit))
-    return make_error(ErrorCode::rank_deficient, who, ": the observability matrix of ", pair_name,
-                      " has condition number ", cond, " > ", limit, " = 1/sqrt(eps) of ",
-                      scalar_name(static_cast<int>(sizeof(S))),
-                      ": the pair is unobservable or too weakly observable to place poles");
+  if (!(cond <= limit)) {
+    Error e = make_error(ErrorCode::rank_deficient, who, ": the observability matrix of ", pair_name,
+                         " has condition number ", cond, " > ", limit, " (1/sqrt(eps))");
+    // Unobservable when the smallest singular value is at the rounding level of the largest.
+    const bool unobservable = !(cond <= S(1) / (S(16) * S(n) * std::numeric_limits<S>::epsilon()));
+    explain_unobservable<S, N>(e, A, model.b, model.c, model.d, svd.matrixV().col(n - 1), unobservable,
+                               model.current, model.var);
+    return e;
+  }
 
-  Vec<S, N> e_n = Vec<S, N>::Zero();
-  e_n(N - 1) = S(1);
+  Vec<S, N> e_n = zero_vector<S, N>(n);
+  e_n(n - 1) = S(1);
   const Vec<S, N> w = svd.solve(e_n);
 
   // φ(A) = Aᴺ + α₁ A^{N−1} + … + α_N I by Horner's rule.
-  Mat<S, N, N> p = A + phi[1] * Mat<S, N, N>::Identity();
-  for (int k = 2; k <= N; ++k) {
+  Mat<S, N, N> p = A;
+  p.diagonal().array() += phi[1];
+  for (Index k = 2; k <= n; ++k) {
     Mat<S, N, N> next;
     next.noalias() = p * A;
     next.diagonal().array() += phi[static_cast<std::size_t>(k)];
@@ -230,27 +354,59 @@ template <Scalar S, int N>
 }
 
 template <Scalar S, int N>
-[[nodiscard]] Result<Vec<S, N>> place_discrete(const DiscreteStateSpace<S, N, 1, 1>& sys, const PoleFactors<S, N>& z,
-                                               ObserverForm form, const char* who) noexcept {
+[[nodiscard]] Result<Vec<S, N>> place_discrete(const DiscreteStateSpace<S, N, 1, 1>& sys,
+                                               const PoleFactors<S, capacity<N>>& z, ObserverForm form,
+                                               const char* who) noexcept {
   MAGCTL_TRY(check_stable(z, Plane::z, who));
   const auto phi = characteristic_polynomial(z);
-  if (form == ObserverForm::predictor) return ackermann<S, N>(sys.A(), sys.C(), phi, who, "(A, C)");
+  const bool current = form == ObserverForm::current;
+  const DiagnosisModel<S, N> dm{sys.B(), sys.C(), sys.D()(0, 0), current, "z"};
+  if (!current) return ackermann<S, N>(sys.A(), sys.C(), phi, who, "(A, C)", dm);
   const Mat<S, 1, N> ca = sys.C() * sys.A();
-  return ackermann<S, N>(sys.A(), ca, phi, who, "(A, C A) (the current form also needs A invertible)");
+  return ackermann<S, N>(sys.A(), ca, phi, who, "(A, C A) (the current form also needs A invertible)", dm);
+}
+
+/// Real poles as complex numbers, into an array of the capacity, after checking their count.
+template <Scalar S, int Max>
+[[nodiscard]] Result<std::array<std::complex<S>, Max>> real_poles(std::span<const S> poles, Index n,
+                                                                 const char* who) noexcept {
+  if (poles.size() != static_cast<std::size_t>(n))
+    return make_error(ErrorCode::size_mismatch, who, ": ", poles.size(), " poles given for a system of order ", n,
+                      " (need exactly ", n, ")");
+  std::array<std::complex<S>, Max> out{};
+  for (std::size_t i = 0; i < poles.size(); ++i) out[i] = std::complex<S>(poles[i], S(0));
+  return out;
 }
 
 }  // namespace detail::obs
 
 /// Observer gain for a discrete system from z-plane poles: L with eig(A − L C) = `z_poles`
-/// (predictor form), or M with eig(A − M C A) = `z_poles` (current form).
+/// (predictor form), or M with eig(A − M C A) = `z_poles` (current form). N may be a capacity
+/// `up_to<Max>`: exactly `sys.order()` poles are then needed.
 template <Scalar S, int N>
 [[nodiscard]] Result<Vec<S, N>> place_observer_poles(const DiscreteStateSpace<S, N, 1, 1>& sys,
                                                      std::type_identity_t<std::span<const std::complex<S>>> z_poles,
                                                      ObserverForm form = ObserverForm::predictor) noexcept {
   constexpr const char* who = "place_observer_poles";
-  auto z = detail::obs::pair_poles<S, N>(z_poles, who);
+  auto z = detail::obs::pair_poles<S, capacity<N>>(z_poles, who, static_cast<int>(sys.order()));
   if (!z.ok()) return z.error();
   return detail::obs::place_discrete(sys, *z, form, who);
+}
+
+/// As above from real poles: a braced list `{0.5, 0.5}` or a span/array of S.
+template <Scalar S, int N>
+[[nodiscard]] Result<Vec<S, N>> place_observer_poles(const DiscreteStateSpace<S, N, 1, 1>& sys,
+                                                     std::type_identity_t<std::span<const S>> z_poles,
+                                                     ObserverForm form = ObserverForm::predictor) noexcept {
+  auto c = detail::obs::real_poles<S, capacity<N>>(z_poles, sys.order(), "place_observer_poles");
+  if (!c) return c.error();
+  return place_observer_poles(sys, std::span<const std::complex<S>>(c->data(), z_poles.size()), form);
+}
+template <Scalar S, int N>
+[[nodiscard]] Result<Vec<S, N>> place_observer_poles(const DiscreteStateSpace<S, N, 1, 1>& sys,
+                                                     std::initializer_list<std::type_identity_t<S>> z_poles,
+                                                     ObserverForm form = ObserverForm::predictor) noexcept {
+  return place_observer_poles(sys, std::span<const S>(z_poles.begin(), z_poles.size()), form);
 }
 
 /// Observer gain for a discrete system from s-plane poles, each mapped by z = e^{sT} with
@@ -260,10 +416,27 @@ template <Scalar S, int N>
     const DiscreteStateSpace<S, N, 1, 1>& sys, std::type_identity_t<std::span<const std::complex<S>>> s_poles,
     ObserverForm form = ObserverForm::predictor) noexcept {
   constexpr const char* who = "place_observer_poles_from_s";
-  auto s = detail::obs::pair_poles<S, N>(s_poles, who);
+  auto s = detail::obs::pair_poles<S, capacity<N>>(s_poles, who, static_cast<int>(sys.order()));
   if (!s.ok()) return s.error();
   MAGCTL_TRY(detail::obs::check_stable(*s, detail::obs::Plane::s, who));
   return detail::obs::place_discrete(sys, detail::obs::map_s_to_z(*s, sys.sample_time()), form, who);
+}
+
+/// As above from real s-plane poles: a braced list, or an array such as
+/// `presets::mou2002::observer_s_poles<S>`.
+template <Scalar S, int N>
+[[nodiscard]] Result<Vec<S, N>> place_observer_poles_from_s(const DiscreteStateSpace<S, N, 1, 1>& sys,
+                                                            std::type_identity_t<std::span<const S>> s_poles,
+                                                            ObserverForm form = ObserverForm::predictor) noexcept {
+  auto c = detail::obs::real_poles<S, capacity<N>>(s_poles, sys.order(), "place_observer_poles_from_s");
+  if (!c) return c.error();
+  return place_observer_poles_from_s(sys, std::span<const std::complex<S>>(c->data(), s_poles.size()), form);
+}
+template <Scalar S, int N>
+[[nodiscard]] Result<Vec<S, N>> place_observer_poles_from_s(const DiscreteStateSpace<S, N, 1, 1>& sys,
+                                                            std::initializer_list<std::type_identity_t<S>> s_poles,
+                                                            ObserverForm form = ObserverForm::predictor) noexcept {
+  return place_observer_poles_from_s(sys, std::span<const S>(s_poles.begin(), s_poles.size()), form);
 }
 
 /// Continuous observer gain H with eig(A − H C) = `s_poles` (Re s < 0), for
@@ -272,10 +445,24 @@ template <Scalar S, int N>
 [[nodiscard]] Result<Vec<S, N>> place_observer_poles(const ContinuousStateSpace<S, N, 1, 1>& sys,
                                                      std::type_identity_t<std::span<const std::complex<S>>> s_poles) noexcept {
   constexpr const char* who = "place_observer_poles";
-  auto s = detail::obs::pair_poles<S, N>(s_poles, who);
+  auto s = detail::obs::pair_poles<S, capacity<N>>(s_poles, who, static_cast<int>(sys.order()));
   if (!s.ok()) return s.error();
   MAGCTL_TRY(detail::obs::check_stable(*s, detail::obs::Plane::s, who));
-  return detail::obs::ackermann<S, N>(sys.A(), sys.C(), detail::obs::characteristic_polynomial(*s), who, "(A, C)");
+  const detail::obs::DiagnosisModel<S, N> dm{sys.B(), sys.C(), sys.D()(0, 0), false, "s"};
+  return detail::obs::ackermann<S, N>(sys.A(), sys.C(), detail::obs::characteristic_polynomial(*s), who, "(A, C)",
+                                      dm);
+}
+template <Scalar S, int N>
+[[nodiscard]] Result<Vec<S, N>> place_observer_poles(const ContinuousStateSpace<S, N, 1, 1>& sys,
+                                                     std::type_identity_t<std::span<const S>> s_poles) noexcept {
+  auto c = detail::obs::real_poles<S, capacity<N>>(s_poles, sys.order(), "place_observer_poles");
+  if (!c) return c.error();
+  return place_observer_poles(sys, std::span<const std::complex<S>>(c->data(), s_poles.size()));
+}
+template <Scalar S, int N>
+[[nodiscard]] Result<Vec<S, N>> place_observer_poles(const ContinuousStateSpace<S, N, 1, 1>& sys,
+                                                     std::initializer_list<std::type_identity_t<S>> s_poles) noexcept {
+  return place_observer_poles(sys, std::span<const S>(s_poles.begin(), s_poles.size()));
 }
 
 }  // namespace magctl
