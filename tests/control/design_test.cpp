@@ -521,3 +521,40 @@ TEMPLATE_TEST_CASE("suggest_pid and suggest_sliding_mode refuse what they cannot
   REQUIRE_FALSE(sn.ok());
   CHECK(sn.error().code == ErrorCode::unstable);
 }
+
+TEMPLATE_TEST_CASE("A run-time-order model (realise_minimal) gets the fixed-size model's suggestions",
+                   "[control][design]", float, double) {
+  using S = TestType;
+  namespace mou = magctl::presets::mou2002;
+  // The thesis's model with its 3-sample dead time, two ways: the fixed 5-state preset
+  // (controllable form + delay chain) and realise_minimal<8> (observable form, order 5 found
+  // at run time). λ, K, φ*, h and the input gain C A^(h−1) B are invariant under a change of
+  // state basis, and so are the characteristic polynomials behind suggest_pid.
+  const auto fixed = mou::faithful_state_space<S>();
+  const auto b = Polynomial<S>::make({S(7.56088), S(-7.5816), S(0.2708)}).value();
+  const auto f = Polynomial<S>::make({S(1), S(-1.2872), S(0.29768)}).value();
+  const auto dyn = realise_minimal<8>(b, f, 3, mou::sample_time_s<S>).value();
+  REQUIRE(dyn.order() == 5);
+  const SlidingModeSpec<S> spec{.limits = mou::command_limits<S>()};
+  const auto sf = suggest_sliding_mode(fixed, spec).value();
+  const auto sd = suggest_sliding_mode(dyn, spec).value();
+  const double tol = std::is_same_v<S, float> ? 1e-3 : 1e-9;
+  CHECK(sd.horizon == sf.horizon);
+  CHECK(double(sd.input_gain) == Approx(double(sf.input_gain)).epsilon(tol));
+  CHECK(double(sd.params.surface.lambda) == Approx(double(sf.params.surface.lambda)).epsilon(tol));
+  CHECK(double(sd.params.switching.gain) == Approx(double(sf.params.switching.gain)).epsilon(tol));
+  CHECK(double(sd.critical_boundary_layer) == Approx(double(sf.critical_boundary_layer)).epsilon(tol));
+  REQUIRE(sd.poles().size() == 5);
+  REQUIRE(sf.poles().size() == 5);
+  for (std::size_t i = 0; i < 5; ++i) CHECK(sd.poles()[i] == sf.poles()[i]);
+  // Same for the PID (the 5 states carry the dead time: 0 samples beside them).
+  const auto pf = suggest_pid(fixed, 0, PidSpec<S>{.limits = mou::command_limits<S>()}).value();
+  const auto pd = suggest_pid(dyn, 0, PidSpec<S>{.limits = mou::command_limits<S>()}).value();
+  CHECK(double(pd.params.kp) == Approx(double(pf.params.kp)).epsilon(1e-6).margin(1e-9));
+  CHECK(double(pd.params.ki) == Approx(double(pf.params.ki)).epsilon(1e-6));
+  CHECK(double(pd.crossover_hz) == Approx(double(pf.crossover_hz)).epsilon(1e-6));
+  // And the observer built from them runs (no heap: the capacity types are inline).
+  auto gain = place_observer_poles(dyn, sd.poles());
+  REQUIRE(gain.ok());
+  CHECK(LuenbergerObserver<S, up_to<8>>::make(dyn, *gain).ok());
+}

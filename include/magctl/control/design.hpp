@@ -145,7 +145,14 @@ struct SlidingModeSuggestion {
   S critical_slope = S(0);              ///< g*, 1/(units of S): the layer's largest stable |d| K/φ
   int horizon = 0;                      ///< h: reference preview the law needs (MaxHorizon ≥ h)
   S input_gain = S(0);                  ///< d
-  std::array<std::complex<S>, N> observer_poles{};  ///< z-plane, for place_observer_poles
+  /// z-plane observer poles, one per state: pass `poles()` to `place_observer_poles`. (For a
+  /// run-time-order model `up_to<Max>` the array holds Max entries, the first n of them used.)
+  std::array<std::complex<S>, static_cast<std::size_t>(capacity<N>)> observer_poles{};
+  int observer_pole_count = capacity<N>;  ///< n, the model's order
+
+  [[nodiscard]] std::span<const std::complex<S>> poles() const noexcept {
+    return std::span<const std::complex<S>>(observer_poles.data(), static_cast<std::size_t>(observer_pole_count));
+  }
 };
 
 namespace detail::design {
@@ -229,18 +236,38 @@ struct Plant {
 
 /// B/F of a state-space model: F = det(zI − A), B = det(zI − A + BC) − det(zI − A) + D det(zI − A)
 /// (matrix determinant lemma), both as polynomials in q⁻¹.
+/// det(zI − A) = zⁿ + c_{n−1} zⁿ⁻¹ + … + c₀ for a run-time order n (Faddeev–LeVerrier, as
+/// core/spectral.hpp's fixed-size `characteristic_polynomial`): c[n] = 1.
+template <int N>
+[[nodiscard]] std::array<W, static_cast<std::size_t>(capacity<N>) + 1> characteristic_polynomial_n(
+    const Mat<W, N, N>& a) noexcept {
+  const Index n = a.rows();
+  std::array<W, static_cast<std::size_t>(capacity<N>) + 1> c{};
+  c[static_cast<std::size_t>(n)] = W(1);
+  Mat<W, N, N> m = zero_matrix<W, N, N>(n, n);
+  m.diagonal().setOnes();
+  for (Index k = 1; k <= n; ++k) {
+    const Mat<W, N, N> am = a * m;
+    c[static_cast<std::size_t>(n - k)] = -am.trace() / W(k);
+    m = am;
+    m.diagonal().array() += c[static_cast<std::size_t>(n - k)];
+  }
+  return c;
+}
+
 template <Scalar S, int N>
 [[nodiscard]] Plant plant_of(const DiscreteStateSpace<S, N, 1, 1>& m, int dead_time) noexcept {
-  static_assert(N + 1 <= cap, "suggest_pid: model order too large for the design's polynomials");
+  static_assert(capacity<N> + 1 <= cap, "suggest_pid: model order too large for the design's polynomials");
   const Mat<W, N, N> a = m.A().template cast<W>();
   const Mat<W, N, N> abc = a - m.B().template cast<W>() * m.C().template cast<W>();
-  const auto fa = characteristic_polynomial<W, N>(a);    // z^N + ... : fa[N] = 1
-  const auto fc = characteristic_polynomial<W, N>(abc);
+  const auto fa = characteristic_polynomial_n<N>(a);    // z^n + ... : fa[n] = 1
+  const auto fc = characteristic_polynomial_n<N>(abc);
   const W d = W(m.D()(0, 0));
+  const int n = static_cast<int>(m.order());
   Plant p;
-  p.b.n = p.f.n = N + 1;
-  for (int i = 0; i <= N; ++i) {
-    const auto k = static_cast<std::size_t>(N - i);
+  p.b.n = p.f.n = n + 1;
+  for (int i = 0; i <= n; ++i) {
+    const auto k = static_cast<std::size_t>(n - i);
     p.f.c[static_cast<std::size_t>(i)] = fa[k];
     p.b.c[static_cast<std::size_t>(i)] = fc[k] - fa[k] + d * fa[k];
   }
@@ -636,7 +663,8 @@ template <int Order = 2, Scalar S, int N>
   s.horizon = h;
   s.input_gain = eq->input_gain();
   const W z = std::clamp(std::exp(-W(spec.observer_speed) * lambda * t), W(0.05), W(0.95));  // z0
-  for (int i = 0; i < N; ++i)
+  s.observer_pole_count = static_cast<int>(model.order());
+  for (int i = 0; i < s.observer_pole_count; ++i)
     s.observer_poles[static_cast<std::size_t>(i)] = std::complex<S>(S(std::pow(z, 1 + W(i) / 4)), S(0));
   return s;
 }
