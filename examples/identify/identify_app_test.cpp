@@ -327,7 +327,7 @@ TEST_CASE("identify: bad data exit 1 naming file, line and column", "[examples][
 
 TEST_CASE("identify: identification failures exit 1 with the library's reason", "[examples][identify]") {
   // One sine: u(t−k) for 3 lags span only a 2-dimensional space, so FIR(nb = 3) is rank
-  // deficient (erratum 8 of docs/identification.md: Octave returns huge coefficients here without a warning).
+  // deficient (docs/thesis.md, correction 8: Octave returns huge coefficients here without a warning).
   std::vector<double> u(400), y(400);
   for (std::size_t t = 0; t < u.size(); ++t) {
     u[t] = std::sin(2.0 * 3.141592653589793 * 50.0 * double(t) / 4000.0);

@@ -226,7 +226,7 @@ TEMPLATE_TEST_CASE("QR least squares agrees with a naive normal-equation solve o
 }
 
 TEST_CASE("QR agrees with Eigen's pivoted QR of the full regressor on the thesis's slow model", "[ident][arx]") {
-  // The SAS transfer function read as discrete time (errata 1, 2 of docs/identification.md): poles 0.985 and
+  // The SAS transfer function read as discrete time (docs/thesis.md, corrections 1, 2): poles 0.985 and
   // 0.302, with a slowly varying input: an ill-conditioned regression (cond ~ 10³–10⁴).
   const ArxOrders o{2, 3, 3, true};
   std::vector<double> u(20000);
@@ -252,7 +252,7 @@ TEMPLATE_TEST_CASE("A single-sine input cannot identify ARX(2,3): rank deficienc
                    "[ident][arx][bad-input]", float, double) {
   using S = TestType;
   // sin(ωt) obeys u(t) − 2cos ω u(t−1) + u(t−2) = 0, so three lags of u are dependent
-  // (erratum 8 of docs/identification.md: Octave reports condition ≈ 2·10¹⁴ and returns ~10⁹ coefficients).
+  // (docs/thesis.md, correction 8: Octave reports condition ≈ 2·10¹⁴ and returns ~10⁹ coefficients).
   std::vector<double> u(4000);
   for (std::size_t i = 0; i < u.size(); ++i) u[i] = std::sin(2 * std::numbers::pi * 50.0 * double(i) / 4000.0);
   const auto e = white(u.size(), 0.01, 9);

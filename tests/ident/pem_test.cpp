@@ -170,7 +170,7 @@ TEST_CASE("OE standard errors agree with the Monte-Carlo spread over 20 records"
 }
 
 namespace {
-// The thesis's SAS model read as discrete time (errata 1, 2, 9 of docs/identification.md):
+// The thesis's SAS model read as discrete time (docs/thesis.md, corrections 1, 2, 9):
 // y = 0.9 + B/F u(t − 3) + 1/(1 − 0.5 q⁻¹) e, B = [7.56088 −7.5816 0.2708], F = [1 −1.2872 0.29768],
 // input eq. 3.7 at 4 kHz plus a white component of σ_u (see the test).
 Record thesis_data(double sigma_u, std::uint64_t seed, std::size_t n = 4000) {

@@ -16,7 +16,7 @@
 ///
 /// nb counts B's coefficients (b0 … b_{nb−1}); na, nc, nd, nf count the non-leading ones of
 /// the monic A, C, D, F. The thesis's SAS model is BJ nb = 2, nf = 2, nk = 3, nc = 0, nd = 1
-/// with an intercept (docs/pem.md; errata 1, 2, 9 of docs/identification.md). A general form with A and F or
+/// with an intercept (docs/pem.md; docs/thesis.md, corrections 1, 2, 9). A general form with A and F or
 /// D together is refused (`invalid_argument`): it is not identifiable without care and
 /// nobody needs it here.
 ///
