@@ -100,6 +100,10 @@
 /// them) → `rank_deficient`; no convergence within the budget → `not_converged` with the
 /// cost and the remaining step.
 
+// NLopt is opt-in: the CMake target magctl::nlopt links it and defines MAGCTL_HAS_NLOPT.
+#if !defined(MAGCTL_HAS_NLOPT)
+#error "magctl: ident/pem.hpp needs NLopt: link the CMake target magctl::nlopt (target_link_libraries(app PRIVATE magctl::nlopt)); without CMake, define MAGCTL_HAS_NLOPT and link -lnlopt"
+#endif
 #include <nlopt.h>
 
 #include <algorithm>

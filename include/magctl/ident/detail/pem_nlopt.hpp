@@ -11,6 +11,10 @@
 /// `pem_rejected` with a zero gradient, so the line search backs off; the best point seen is
 /// what the round returns.
 
+// NLopt is opt-in: the CMake target magctl::nlopt links it and defines MAGCTL_HAS_NLOPT.
+#if !defined(MAGCTL_HAS_NLOPT)
+#error "magctl: ident/pem.hpp needs NLopt: link the CMake target magctl::nlopt (target_link_libraries(app PRIVATE magctl::nlopt)); without CMake, define MAGCTL_HAS_NLOPT and link -lnlopt"
+#endif
 #include <nlopt.h>
 
 #include <cmath>
