@@ -123,6 +123,33 @@ inline bool note_edge(std::string& out, const char* name, int v, int lo, int hi,
   out += std::string(name) + " = " + std::to_string(v) + (top ? " is the largest searched" : " is the smallest searched");
   return true;
 }
+
+/// The held-out score of a fitted model: simulated over the whole record (`work`, N samples),
+/// `normalized_fit_percent` over the samples from `n_est` on.
+template <Scalar S, class Model>
+[[nodiscard]] Result<S> held_out_fit(const Model& model, std::span<const S> u, std::span<const S> y, Index n_est,
+                                     std::span<S> work) {
+  MAGCTL_TRY(simulate(model, u, work));
+  return normalized_fit_percent<S>(y.subspan(static_cast<std::size_t>(n_est)),
+                                   std::span<const S>(work).subspan(static_cast<std::size_t>(n_est)));
+}
+
+/// Occam's rule on held-out data: among the fitted candidates whose validation error
+/// (100 − fit, proportional to ‖y − y_sim‖) is within (1 + tolerance) of the best one's, the
+/// fewest parameters; ties go to the better fit. `best` is the index of the best fit.
+template <class Candidates>
+[[nodiscard]] std::size_t parsimonious(const Candidates& candidates, std::size_t best, double tolerance) {
+  const double limit = (100.0 - double(candidates[best].validation_fit_percent)) * (1.0 + tolerance);
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    const auto& c = candidates[i];
+    if (!c.ok || 100.0 - double(c.validation_fit_percent) > limit) continue;
+    const auto& b = candidates[best];
+    if (c.parameters < b.parameters ||
+        (c.parameters == b.parameters && c.validation_fit_percent > b.validation_fit_percent))
+      best = i;
+  }
+  return best;
+}
 }  // namespace detail
 
 /// ARX order/delay selection over `grid` by `criterion` (file comment). A candidate that
@@ -217,12 +244,7 @@ template <Scalar S>
         c.fpe = ic->fpe;
         double score = 0.0;
         if (validate) {
-          if (auto st = simulate(fit->model, u, std::span<S>(work)); !st.ok()) {
-            fail(st.error());
-            continue;
-          }
-          auto vf = normalized_fit_percent<S>(y.subspan(static_cast<std::size_t>(n_est)),
-                                              std::span<const S>(work).subspan(static_cast<std::size_t>(n_est)));
+          auto vf = detail::held_out_fit<S>(fit->model, u, y, n_est, std::span<S>(work));
           if (!vf.ok()) {
             fail(vf.error());
             continue;
@@ -240,19 +262,8 @@ template <Scalar S>
         }
         sel.candidates.push_back(c);
       }
-  if (have_best && validate) {
-    // Parsimony: the fewest parameters among the candidates within the tolerance of the best
-    // validation error (100 − fit is proportional to ‖y − y_sim‖); ties go to the better fit.
-    const double limit = (100.0 + best_score) * (1.0 + options.validation_tolerance);
-    for (std::size_t i = 0; i < sel.candidates.size(); ++i) {
-      const auto& c = sel.candidates[i];
-      if (!c.ok || 100.0 - double(c.validation_fit_percent) > limit) continue;
-      const auto& b = sel.candidates[sel.best_index];
-      if (c.parameters < b.parameters ||
-          (c.parameters == b.parameters && c.validation_fit_percent > b.validation_fit_percent))
-        sel.best_index = i;
-    }
-  }
+  if (have_best && validate)
+    sel.best_index = detail::parsimonious(sel.candidates, sel.best_index, options.validation_tolerance);
   if (have_best) {
     sel.best = sel.candidates[sel.best_index].orders;
     bool edge = detail::note_edge(sel.edge, "na", sel.best.na, grid.na_min, grid.na_max, 0);

@@ -167,12 +167,7 @@ template <Scalar S>
               c.fpe = ic->fpe;
               double score = criterion == OrderCriterion::aic ? double(c.aic) : double(c.bic);
               if (validate) {
-                if (auto st = simulate(fit->model, u, std::span<S>(sim)); !st.ok()) {
-                  fail(st.error());
-                  continue;
-                }
-                auto vf = normalized_fit_percent<S>(y.subspan(static_cast<std::size_t>(n_est)),
-                                                    std::span<const S>(sim).subspan(static_cast<std::size_t>(n_est)));
+                auto vf = detail::held_out_fit<S>(fit->model, u, y, n_est, std::span<S>(sim));
                 if (!vf.ok()) {
                   fail(vf.error());
                   continue;
@@ -193,18 +188,8 @@ template <Scalar S>
     out.message << who << ": no candidate could be fitted; the first failed with: " << first_error.what();
     return out;
   }
-  if (validate) {
-    // Occam's rule on held-out data, as select_arx_orders: 100 − fit ∝ ‖y − y_sim‖.
-    const double limit = (100.0 + best_score) * (1.0 + options.validation_tolerance);
-    for (std::size_t i = 0; i < sel.candidates.size(); ++i) {
-      const auto& c = sel.candidates[i];
-      if (!c.ok || 100.0 - double(c.validation_fit_percent) > limit) continue;
-      const auto& b = sel.candidates[sel.best_index];
-      if (c.parameters < b.parameters ||
-          (c.parameters == b.parameters && c.validation_fit_percent > b.validation_fit_percent))
-        sel.best_index = i;
-    }
-  }
+  if (validate)  // Occam's rule on held-out data, as select_arx_orders
+    sel.best_index = detail::parsimonious(sel.candidates, sel.best_index, options.validation_tolerance);
   sel.best = sel.candidates[sel.best_index].orders;
   const int chosen[6] = {sel.best.na, sel.best.nb, sel.best.nc, sel.best.nd, sel.best.nf, sel.best.nk};
   for (int i = 0; i < 6; ++i)
