@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # Installs what magctl needs from Debian's archive, and nothing when it is all present.
-# Usage: scripts/setup.sh [demo|test]   (test includes demo, adds clang/libFuzzer and the
-# Cortex-M4F toolchain with QEMU for the firmware tests)
+# Usage: scripts/setup.sh [demo|test|bench]   (demo adds gnuplot for the plots; test includes
+# demo and adds clang/libFuzzer, comedilib, the Cortex-M4F toolchain with QEMU for the firmware
+# tests; bench includes test and adds valgrind and rt-tests' cyclictest)
 set -euo pipefail
 profile=${1:-test}
 
-packages=(cmake g++ make libeigen3-dev catch2 libnlopt-dev libbenchmark-dev nlohmann-json3-dev)
+packages=(cmake g++ make libeigen3-dev catch2 libnlopt-dev libbenchmark-dev nlohmann-json3-dev gnuplot-nox)
+test_packages=(clang libclang-rt-14-dev libcomedi-dev gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm)
 case "$profile" in
   demo) ;;
-  test) packages+=(clang libclang-rt-14-dev gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm) ;;
-  *) echo "setup.sh: unknown profile '$profile' (expected demo or test)" >&2; exit 2 ;;
+  test) packages+=("${test_packages[@]}") ;;
+  bench) packages+=("${test_packages[@]}" valgrind rt-tests) ;;
+  *) echo "setup.sh: unknown profile '$profile' (expected demo, test or bench)" >&2; exit 2 ;;
 esac
 
 missing=()
