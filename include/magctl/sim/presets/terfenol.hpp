@@ -1,0 +1,47 @@
+#pragma once
+/// \file sim/presets/terfenol.hpp
+/// The calibrated Terfenol-D actuator of the thesis rig (Etrema AA-140J, 500 Oe magnet bias,
+/// command in volts, displacement in µm) as `JilesAthertonActuator` parameters.
+///
+/// Regenerate with: `magctl-calibrate` (examples/calibrate), which prints this function's
+/// calibrated lines and the targets beside the model's values. docs/plants.md has the table.
+///
+/// | parameter                      | value          | status                                        |
+/// |--------------------------------|----------------|-----------------------------------------------|
+/// | M_s                            | 7.65·10⁵ A/m   | Dapino, Smith & Flatau 2000 (recalled)        |
+/// | a                              | 7012 A/m       | same (recalled)                               |
+/// | α̃                              | −0.01          | same (recalled)                               |
+/// | λ_s                            | 1005·10⁻⁶      | same (recalled)                               |
+/// | H_bias                         | 39.8 kA/m      | 500 Oe magnet, thesis (read)                  |
+/// | ℓ                              | 0.10 m         | assumed (the thesis's figure is missing)      |
+/// | f_n, ζ                         | 1 kHz, 0.7     | assumed placeholder (no datasheet)            |
+/// | k, c, g_v, τ                   | see below      | calibrated by magctl-calibrate                |
+
+#include "magctl/core/types.hpp"
+#include "magctl/sim/jiles_atherton.hpp"
+
+namespace magctl::sim {
+
+/// The calibrated actuator at sample time `sample_time` [s] (4 substeps per sample).
+template <Scalar S>
+[[nodiscard]] constexpr JilesAthertonParams<S> terfenol_actuator(S sample_time) noexcept {
+  JilesAthertonParams<S> p{};
+  p.saturation_magnetisation = S(7.65e5);
+  p.anhysteretic_shape = S(7012);
+  p.coupling = S(-0.01);
+  p.saturation_magnetostriction = S(1005e-6);
+  p.bias_field = S(39.8e3);
+  p.rod_length = S(0.10);
+  p.natural_frequency_hz = S(1000);
+  p.damping_ratio = S(0.7);
+  // calibrated (magctl-calibrate):
+  p.pinning = S(3942);
+  p.reversibility = S(0.18);
+  p.field_per_volt = S(7.7e3);
+  p.coil_time_constant = S(0);
+  p.sample_time = sample_time;
+  p.substeps = 4;
+  return p;
+}
+
+}  // namespace magctl::sim
