@@ -15,7 +15,24 @@
 /// | H_bias                         | 39.8 kA/m      | 500 Oe magnet, thesis (read)                  |
 /// | ℓ                              | 0.10 m         | assumed (the thesis's figure is missing)      |
 /// | f_n, ζ                         | 1 kHz, 0.7     | assumed placeholder (no datasheet)            |
-/// | k, c, g_v, τ                   | see below      | calibrated by magctl-calibrate                |
+/// | k                              | 6341 A/m       | calibrated (start 3942, Dapino et al.)        |
+/// | c                              | 0.269          | calibrated (start 0.18, Dapino et al.)        |
+/// | g_v                            | 7985 A/m/V     | calibrated (start 7.7 kA/m/V)                 |
+/// | τ                              | 24 µs          | calibrated (coil L/R unknown)                 |
+///
+/// Targets (thesis, 4 kHz) beside the model (magctl-calibrate --check; tests/sim/
+/// terfenol_preset_test.cpp measures them independently):
+///
+/// | target                                   | thesis       | tolerance   | model           |
+/// |------------------------------------------|--------------|-------------|-----------------|
+/// | gain, 50 Hz, 3 V sine                    | 11.1 µm/V    | ±3 %        | 11.10 µm/V      |
+/// | phase, same                              | −15°         | ±3°         | −15.0°          |
+/// | loop width, ±11 V sweep in 1 V steps     | ≈ 100 µm     | ≥ 20 µm     | 29.3 µm         |
+/// | field width of the loop at y = 0         | ≈ 130 Oe (published) | 65–260 Oe | 128 Oe    |
+/// | amplitude, 50 Hz, 1 / 2 / 3 V            | faster than linear | ratios > 2, > 1.5 | 6.1 / 17.6 / 32.4 µm |
+///
+/// Phase convention: y(k) is the value step(u(k)) returns (the displacement at the end of the
+/// period u(k) is held), against u(k) = A sin(2π f kT).
 
 #include "magctl/core/types.hpp"
 #include "magctl/sim/jiles_atherton.hpp"
@@ -35,10 +52,10 @@ template <Scalar S>
   p.natural_frequency_hz = S(1000);
   p.damping_ratio = S(0.7);
   // calibrated (magctl-calibrate):
-  p.pinning = S(3942);
-  p.reversibility = S(0.18);
-  p.field_per_volt = S(7.7e3);
-  p.coil_time_constant = S(0);
+  p.pinning = S(6341.05);
+  p.reversibility = S(0.26924);
+  p.field_per_volt = S(7985.01);
+  p.coil_time_constant = S(2.38154e-05);
   p.sample_time = sample_time;
   p.substeps = 4;
   return p;
