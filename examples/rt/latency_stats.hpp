@@ -7,8 +7,8 @@
 //   percentile: nearest rank (Hyndman & Fan 1996, definition 1): the q-th percentile is the
 //               smallest recorded value v such that at least ⌈q/100 · count⌉ samples are ≤ v;
 //               reported as the lower edge of the bin holding it (a resolution of one bin,
-//               rounded down — as cyclictest's µs histogram truncates), or the exact maximum
-//               when it falls in the overflow bin.
+//               rounded down — as cyclictest's µs histogram truncates) or the exact minimum
+//               when that is larger, and as the exact maximum when it falls in the overflow bin.
 //
 // Memory: (n + 1) counters allocated once, by the constructor; `record()` is noexcept, O(1),
 // allocation-free. Values below zero are recorded in the first bin (and as the minimum).
@@ -71,7 +71,7 @@ class Histogram {
     long seen = 0;
     for (std::size_t i = 0; i + 1 < counts_.size(); ++i) {
       seen += counts_[i];
-      if (seen >= rank) return static_cast<std::int64_t>(i) * bin_ns_;
+      if (seen >= rank) return std::max(static_cast<std::int64_t>(i) * bin_ns_, min_);
     }
     return max_;  // the rank lies in the overflow bin
   }
