@@ -33,6 +33,7 @@
 #include <cmath>
 #include <concepts>
 #include <cstdint>
+#include <limits>
 #include <numbers>
 #include <span>
 #include <string_view>
@@ -80,7 +81,8 @@ template <Scalar S>
 [[nodiscard]] Status require_frequency(std::string_view who, std::string_view name, S f, S t) noexcept {
   MAGCTL_TRY(require_nonnegative(who, name, f));
   const S nyquist = S(1) / (S(2) * t);
-  if (f > nyquist)
+  // A few ulp of slack, so that exactly fs/2 passes whatever the rounding of 1/(2T).
+  if (f > nyquist * (S(1) + S(8) * std::numeric_limits<S>::epsilon()))
     return make_error(ErrorCode::invalid_argument, who, ": ", name, " = ", f, " Hz must be <= the Nyquist frequency ",
                       nyquist, " Hz (1/(2 sample_time))");
   return {};
