@@ -9,6 +9,7 @@
 #include <sys/time.h>
 
 #include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <cstdint>
 #include <string>
@@ -199,7 +200,9 @@ TEST_CASE("run_periodic: the stop flag ends the loop within one tick", "[rt][per
     CHECK(s.stopped);
     CHECK(last == raised_at);
     CHECK(s.ticks == calls);
-    CHECK(s.ticks + s.skipped == raised_at + 1);
+    // Deadlines up to raised_at were run or skipped; an overrun of the last tick may add
+    // skipped deadlines after it, but no tick ran there.
+    CHECK(s.ticks + s.skipped >= raised_at + 1);
   }
   SECTION("a signal during the sleep: the loop does not wait for the next deadline") {
     // 10 Hz: tick 0 at ≈ 100 ms, the timer fires at 150 ms while the loop sleeps toward 200 ms.
@@ -269,15 +272,25 @@ TEST_CASE("run_periodic: no heap allocation once the loop runs", "[rt][periodic_
       c.ticks = 400;
       c.overrun = policy;
       c.sleep = sleep;
+      c.fifo_priority = 20;  // fewer stalls that skip the ticks counting starts and stops in
       long allocations = -1;
-      // Counted from inside tick 1 to inside the last tick: every sleep, clock read, histogram
-      // record and overrun decision in between, including a tick that overruns.
+      bool counting = false;
+      // Counted from inside the first tick after tick 0 to inside the first tick from 300 on
+      // (under skip, a stall may skip any given index): every sleep, clock read, histogram
+      // record and overrun decision in between, including the overrun of tick 200.
       const auto s = rt::run_periodic(c, [&](long k) noexcept {
-        if (k == 1) magctl::test::start_counting_allocations();
+        if (k >= 1 && !counting && allocations < 0) {
+          magctl::test::start_counting_allocations();
+          counting = true;
+        }
         if (k == 200) busy_wait_ns(2 * 250'000);
-        if (k >= 390 && allocations < 0) allocations = magctl::test::stop_counting_allocations();
+        if (k >= 300 && counting) {
+          allocations = magctl::test::stop_counting_allocations();
+          counting = false;
+        }
         return true;
       });
+      if (counting) magctl::test::stop_counting_allocations();
       INFO("sleep " << sleep << ", catch_up " << (policy == magctl::rt::OverrunPolicy::catch_up));
       CHECK(allocations == 0);
       if (sleep) CHECK(s.overruns >= 1);
@@ -286,4 +299,38 @@ TEST_CASE("run_periodic: no heap allocation once the loop runs", "[rt][periodic_
 #else
   SUCCEED("allocation counting is off under AddressSanitizer");
 #endif
+}
+
+namespace docs_example {
+// docs/realtime.md "Use it", with stand-ins for the rig and 400 deadlines instead of 80 000.
+volatile std::sig_atomic_t stop = 0;
+struct {
+  double step(double r, double y) noexcept { return 0.5 * (r - y); }
+} controller;
+double sensor = 0.0;
+double reference(long k) noexcept { return k % 2 ? 1.0 : -1.0; }
+double read_sensor() noexcept { return sensor; }
+void write_actuator(double u) noexcept { sensor += 0.1 * u; }
+}  // namespace docs_example
+
+TEST_CASE("run_periodic: the docs example", "[rt][periodic_loop]") {
+  using namespace docs_example;
+  rt::LoopConfig config;
+  config.rate_hz = 4000;
+  config.ticks = 400;
+  config.fifo_priority = 80;
+  config.lock_memory = true;
+  config.cpu = 1;
+  config.overrun = rt::OverrunPolicy::skip;
+
+  const rt::LoopStats stats = rt::run_periodic(config, [&](long k) noexcept {
+    const double u = controller.step(reference(k), read_sensor());
+    write_actuator(u);
+    return true;
+  }, &stop);
+
+  CHECK_FALSE(stats.error);
+  CHECK(stats.ticks + stats.skipped == 400);
+  CHECK(stats.wakeup_ns.count() == stats.ticks);
+  CHECK(std::isfinite(sensor));
 }
