@@ -1,0 +1,417 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstddef>
+#include <cstdlib>
+#include <limits>
+#include <new>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "magctl/control/pid.hpp"
+#include "magctl/control/repetitive.hpp"
+#include "magctl/model/analysis.hpp"
+#include "magctl/model/presets/mou2002.hpp"
+#include "magctl/model/state_space.hpp"
+#include "support/check.hpp"
+
+// A counting global operator new (every form: plain, array, nothrow, aligned): step(),
+// set_period() and rephase() must not reach it.
+namespace {
+bool counting = false;
+long allocations = 0;
+void* counted(std::size_t n) {
+  if (counting) ++allocations;
+  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
+  throw std::bad_alloc();
+}
+void* counted_aligned(std::size_t n, std::align_val_t a) {
+  if (counting) ++allocations;
+  const auto al = static_cast<std::size_t>(a);
+  if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
+  throw std::bad_alloc();
+}
+}  // namespace
+void* operator new(std::size_t n) { return counted(n); }
+void* operator new[](std::size_t n) { return counted(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  try { return counted(n); } catch (...) { return nullptr; }
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  try { return counted(n); } catch (...) { return nullptr; }
+}
+void* operator new(std::size_t n, std::align_val_t a) { return counted_aligned(n, a); }
+void* operator new[](std::size_t n, std::align_val_t a) { return counted_aligned(n, a); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+using namespace magctl;
+using magctl::test::made;
+using magctl::test::mentions;
+using magctl::test::tol;
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+/// u = kp (r − y); raises `saturated` while `saturate` is set (a test double for the freeze).
+template <class S>
+struct Gain {
+  using scalar_type = S;
+  S kp = 0;
+  bool saturate = false;
+  Fault f = Fault::none;
+  S last = 0;
+  S step(S r, S y) noexcept {
+    const S u = kp * (r - y);
+    if (!std::isfinite(u)) {  // hold, as every magctl controller does
+      f = Fault::non_finite_input;
+      return last;
+    }
+    f = saturate ? Fault::saturated : Fault::none;
+    return last = u;
+  }
+  [[nodiscard]] Fault faults() const noexcept { return f; }
+  void reset() noexcept { f = Fault::none; }
+};
+static_assert(Controller<Gain<double>>);
+static_assert(Controller<Repetitive<Gain<double>>>);
+static_assert(Controller<Repetitive<Pid<float>, float, 128, 2>>);
+
+/// The memory written out with whole histories: x(t) = u_rc(t) + kr e(t + m),
+/// u_rc(k) = clamp(Σ_i q_|i| x(k − N + i)), x at a real time by linear interpolation; u_rc is 0
+/// before 0, so x(−m … −1) = kr e(0 … m−1), and x is 0 before −m. x[i] holds x(i − m).
+struct NaiveMemory {
+  double n, kr, limit;
+  int m;
+  std::vector<double> q;  // q0 … qH
+  std::vector<double> x, urc;
+  double x_at(double t) const {
+    const double fl = std::floor(t);
+    const double fr = t - fl;
+    const auto get = [&](double t) {
+      const double i = t + m;
+      return i < 0 || i >= static_cast<double>(x.size()) ? 0.0 : x[static_cast<std::size_t>(i)];
+    };
+    return (1 - fr) * get(fl) + fr * get(fl + 1);
+  }
+  double step(double e) {
+    const auto k = static_cast<double>(urc.size());
+    const int h = static_cast<int>(q.size()) - 1;
+    double acc = 0;
+    for (int i = -h; i <= h; ++i) acc += q[static_cast<std::size_t>(std::abs(i))] * x_at(k - n + i);
+    const double u = std::clamp(acc, -limit, limit);
+    urc.push_back(u);
+    const long t = static_cast<long>(urc.size()) - 1 - m;  // x(k − m) is complete now
+    {
+      const double past = t < 0 ? 0.0 : urc[static_cast<std::size_t>(t)];
+      const bool winds = std::abs(past) >= limit && past * kr * e > 0;  // anti-windup: not further into the limit
+      x.push_back(past + (winds ? 0.0 : kr * e));  // index t + m = k
+    }
+    return u;
+  }
+};
+
+// The thesis's plant as identified (5 states, 3-sample dead time, D = 0) under a PI.
+template <class S>
+struct Loop {
+  DiscretePlant<S, 5> plant = made(DiscretePlant<S, 5>::make(presets::mou2002::faithful_state_space<S>()));
+  [[nodiscard]] S y() const { return plant.model().C().row(0).dot(plant.state()); }
+  void apply(S u) { (void)plant.step(u); }
+};
+
+template <class S>
+PidParams<S> loop_pid() {
+  return {.kp = S(0.01), .ki = S(20), .sample_time = S(1) / S(4000)};
+}
+
+double rms(const std::vector<double>& v, std::size_t from, std::size_t to) {
+  double s = 0;
+  for (std::size_t i = from; i < to; ++i) s += v[i] * v[i];
+  return std::sqrt(s / static_cast<double>(to - from));
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("Repetitive: the memory equation against one written out with whole histories", "[repetitive]",
+                   float, double) {
+  using S = TestType;
+  struct Case { double n; int m; double limit; };
+  const Case cases[] = {{80, 0, 1e9}, {80, 3, 1e9}, {4000.0 / 47.0, 2, 1e9}, {12.5, 1, 0.8}};
+  for (const Case& c : cases) {
+    CAPTURE(c.n, c.m);
+    RepetitiveParams<S, 1> p{.period = S(c.n), .gain = S(0.3), .lead = c.m, .q = {S(0.5), S(0.25)}, .limit = S(c.limit)};
+    auto rc = made(Repetitive<Gain<S>>::make(Gain<S>{S(0.1)}, p));
+    NaiveMemory naive{static_cast<double>(S(c.n)), 0.3, static_cast<double>(S(c.limit)), c.m, {0.5, 0.25}, {}, {}};
+    std::mt19937_64 gen(7);
+    std::uniform_real_distribution<double> d(-1, 1);
+    double worst = 0;
+    for (int k = 0; k < 1000; ++k) {
+      const S r = S(std::sin(2 * pi * k / c.n) + 0.2 * d(gen));
+      const S y = S(0.3 * d(gen));
+      const S u = rc.step(r, y);
+      const double u_naive = naive.step(static_cast<double>(r) - static_cast<double>(y));
+      worst = std::max(worst, std::abs(static_cast<double>(rc.learned_output()) - u_naive));
+      REQUIRE(static_cast<double>(u) == Approx(0.1 * (static_cast<double>(r) - static_cast<double>(y)) +
+                                               static_cast<double>(rc.learned_output())).margin(tol<S>(1e-12, 1e-5)));
+    }
+    CHECK(worst < tol<S>(1e-12, 2e-4));
+  }
+}
+
+TEMPLATE_TEST_CASE("Repetitive: make and set_params refuse bad parameters, naming them", "[repetitive]", float, double) {
+  using S = TestType;
+  using R = Repetitive<Gain<S>, S, 128, 1>;
+  const RepetitiveParams<S, 1> good{.period = 80, .gain = S(0.1), .lead = 2};
+  REQUIRE(R::make(Gain<S>{}, good).ok());
+  auto bad = [&](auto edit, std::string_view what) {
+    RepetitiveParams<S, 1> p = good;
+    edit(p);
+    auto r = R::make(Gain<S>{}, p);
+    REQUIRE_FALSE(r.ok());
+    INFO(r.error().what());
+    CHECK(mentions(r.error(), what));
+  };
+  bad([](auto& p) { p.period = 129; }, "MaxPeriod = 128");
+  bad([](auto& p) { p.period = 3; }, "period = 3");
+  bad([](auto& p) { p.period = std::numeric_limits<S>::quiet_NaN(); }, "period");
+  bad([](auto& p) { p.gain = -1; }, "gain = -1");
+  bad([](auto& p) { p.lead = 79; }, "lead = 79");
+  bad([](auto& p) { p.lead = -1; }, "lead = -1");
+  bad([](auto& p) { p.q = {S(0.5), S(0.3)}; }, "must be 1");
+  bad([](auto& p) { p.q = {S(2), S(-0.5)}; }, "|Q|");
+  bad([](auto& p) { p.limit = 0; }, "limit");
+  auto rc = made(R::make(Gain<S>{}, good));
+  RepetitiveParams<S, 1> p = good;
+  p.lead = 200;
+  CHECK_FALSE(rc.set_params(p).ok());
+  CHECK(rc.params().lead == 2);
+  CHECK_FALSE(rc.set_period(S(1000)).ok());
+  CHECK(rc.params().period == S(80));
+}
+
+TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise floor and Q's leak", "[repetitive]",
+                   float, double) {
+  using S = TestType;
+  // d at the plant input: 0.5 V at 50 Hz and 0.2 V at 150 Hz; sensor noise σ = 0.02 µm.
+  const double n = 80, sigma = 0.02, kr = 0.05;
+  const int m = 2;
+  Loop<S> loop;
+  auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())),
+                                          {.period = S(n), .gain = S(kr), .lead = m}));
+  auto pid_alone = made(Pid<S>::make(loop_pid<S>()));
+  Loop<S> loop_alone;
+  std::mt19937_64 gen(11);
+  std::normal_distribution<double> noise(0, sigma);
+  const int periods = 400;
+  std::vector<double> e, e_alone;
+  for (int k = 0; k < periods * 80; ++k) {
+    const double th = 2 * pi * k / n;
+    const S d = S(0.5 * std::sin(th) + 0.2 * std::sin(3 * th + 1));
+    const S v = S(noise(gen));
+    const S y = loop.y(), y_alone = loop_alone.y();
+    loop.apply(rc.step(S(0), y + v) + d);
+    loop_alone.apply(pid_alone.step(S(0), y_alone + v) + d);
+    e.push_back(-static_cast<double>(y));
+    e_alone.push_back(-static_cast<double>(y_alone));
+  }
+  const std::size_t end = e.size(), from = end - 100 * 80;
+  const double ss = rms(e, from, end), ss_alone = rms(e_alone, from, end);
+
+  // The oracle, from frequency responses (model/analysis.hpp and the PI written out here):
+  // noise reaches y_true through T = GC/(1 + GC): floor² = σ²/π ∫₀^π |T|² dθ (Parseval; the
+  // memory's notches at the harmonics are too narrow to count); each disturbance harmonic
+  // leaves |G S_rc| d_h with S_rc = S (1 − Q)/(1 − Q (1 − kr e^{jθm} P)) at z^N = 1.
+  const auto g = presets::mou2002::faithful_state_space<double>();
+  const auto resp = [&](double th) {
+    const std::complex<double> gz = made(frequency_response(g, std::min(th * 4000 / (2 * pi), 2000.0)));
+    const std::complex<double> zi = std::polar(1.0, -th);
+    const std::complex<double> c = 0.01 + 20.0 / 4000 / 2 * (1.0 + zi) / (1.0 - zi);
+    return std::pair{gz, c};
+  };
+  double t2 = 0;
+  const int grid = 4000;
+  for (int i = 1; i <= grid; ++i) {  // midpoint rule on (0, π)
+    const auto [gz, c] = resp(pi * (i - 0.5) / grid);
+    t2 += std::norm(gz * c / (1.0 + gz * c)) / grid;
+  }
+  const double floor = sigma * std::sqrt(t2);
+  double leak2 = 0;
+  for (auto [h, amp] : {std::pair{1, 0.5}, std::pair{3, 0.2}}) {
+    const double th = 2 * pi * h / n;
+    const auto [gz, c] = resp(th);
+    const std::complex<double> s = 1.0 / (1.0 + gz * c), p = gz * s;
+    const double qv = 0.5 + 0.5 * std::cos(th);
+    const std::complex<double> s_rc = s * (1 - qv) / (1.0 - qv * (1.0 - kr * std::polar(1.0, th * m) * p));
+    leak2 += std::norm(gz * s_rc * amp) / 2;
+  }
+  const double predicted = std::sqrt(floor * floor + leak2);
+  INFO("steady-state rms " << ss << " um, PI alone " << ss_alone << ", noise floor " << floor << ", Q leak "
+                           << std::sqrt(leak2) << ", predicted " << predicted);
+  CHECK(ss_alone > 0.5);               // the PI alone leaves the disturbance: ~ 1 um
+  CHECK(ss < 1.25 * predicted);
+  CHECK(ss > 0.8 * floor);             // nothing beats the noise
+  CHECK(ss < ss_alone / 20);
+}
+
+TEMPLATE_TEST_CASE("Repetitive: a fractional period (4000/47 samples) converges", "[repetitive]", float, double) {
+  using S = TestType;
+  const double n = 4000.0 / 47.0;
+  Loop<S> loop;
+  auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())),
+                                          {.period = S(n), .gain = S(0.05), .lead = 2}));
+  std::vector<double> e;
+  for (int k = 0; k < 200 * 86; ++k) {
+    const S r = S(20 * std::sin(2 * pi * k / n));
+    const S y = loop.y();
+    loop.apply(rc.step(r, y));
+    e.push_back(static_cast<double>(r - y));
+  }
+  const double first = rms(e, 86, 20 * 86), last = rms(e, e.size() - 20 * 86, e.size());
+  INFO("rms periods 1-20: " << first << " um, last 20 periods: " << last << " um");
+  CHECK(last < 0.02 * first);
+  CHECK(last < tol<S>(0.05, 0.06));  // 0.25 % of 20 um
+}
+
+TEMPLATE_TEST_CASE("Repetitive: set_period and rephase change the pattern without a jump", "[repetitive]", float,
+                   double) {
+  using S = TestType;
+  Loop<S> loop;
+  auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())),
+                                          {.period = S(80), .gain = S(0.05), .lead = 2}));
+  double phase = 0, n = 80, max_du = 0, du_switch = 0, prev_urc = 0;
+  std::vector<double> e;
+  const int learn = 150 * 80;
+  for (int k = 0; k < learn + 150 * 86; ++k) {
+    if (k == learn) {  // 50 Hz → 47 Hz, phase-continuous reference
+      REQUIRE(rc.set_period(S(4000.0 / 47.0)).ok());
+      n = 4000.0 / 47.0;
+    }
+    const S r = S(20 * std::sin(phase));
+    phase += 2 * pi / n;
+    const S y = loop.y();
+    loop.apply(rc.step(r, y));
+    const double urc = static_cast<double>(rc.learned_output());
+    if (k > learn - 80 && k < learn) max_du = std::max(max_du, std::abs(urc - prev_urc));
+    if (k == learn) du_switch = std::abs(urc - prev_urc);
+    prev_urc = urc;
+    e.push_back(static_cast<double>(r - y));
+  }
+  INFO("largest |du_rc| per sample over the last period before: " << max_du << " V, at the switch: " << du_switch);
+  CHECK(du_switch < 1.2 * max_du);  // the remapped period continues the old one
+  CHECK(rms(e, e.size() - 20 * 86, e.size()) < tol<S>(0.05, 0.06));
+
+  // A phase jump of 20 samples: r(k) becomes r(k + 20). The plant's state cannot jump, so some
+  // transient is physical; announced by rephase, the memory plays the new phase at once, and the
+  // error over the next period is far below that of a memory left at the old phase.
+  const int shift = 20;
+  phase += 2 * pi * shift / n;
+  auto rc_late = rc;  // the same controller and plant, told nothing
+  Loop<S> loop_late = loop;
+  rc.rephase(shift);
+  std::vector<double> after, after_late;
+  for (int k = 0; k < 6 * 86; ++k) {
+    const S r = S(20 * std::sin(phase));
+    phase += 2 * pi / n;
+    const S y = loop.y(), y_late = loop_late.y();
+    loop.apply(rc.step(r, y));
+    loop_late.apply(rc_late.step(r, y_late));
+    after.push_back(static_cast<double>(r - y));
+    after_late.push_back(static_cast<double>(r - y_late));
+  }
+  const double first = rms(after, 0, 86), first_late = rms(after_late, 0, 86);
+  const double settled = rms(after, 5 * 86, 6 * 86);
+  INFO("rms over the period after the jump: " << first << " um with rephase, " << first_late << " um without; period 6: "
+                                              << settled << " um");
+  CHECK(first < 0.25 * first_late);
+  CHECK(settled < 0.25);  // the plant's slow pole (0.985) still settling
+}
+
+TEMPLATE_TEST_CASE("Repetitive: faults freeze learning; the memory stays bounded", "[repetitive]", float, double) {
+  using S = TestType;
+  constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+  auto make = [] {
+    return made(Repetitive<Gain<S>>::make(Gain<S>{S(0.1)}, {.period = S(20), .gain = S(0.5), .lead = 1, .limit = S(2)}));
+  };
+  auto a = make(), b = make();
+  std::vector<double> ua, ub;
+  bool limited = false;
+  double largest = 0;
+  for (int k = 0; k < 400; ++k) {
+    const S r = S(std::sin(2 * pi * k / 20));
+    const bool glitch = k >= 100 && k < 103;
+    const S ya = glitch ? S(nan) : S(0);
+    b.set_learning(!glitch);  // the twin: learning off by hand for the same samples, y finite
+    const S u = a.step(r, ya);
+    (void)b.step(r, S(0));
+    CHECK(std::isfinite(static_cast<double>(u)));
+    CHECK(has(a.faults(), Fault::non_finite_input) == glitch);
+    CHECK(std::abs(static_cast<double>(a.learned_output())) <= 2.0);
+    largest = std::max(largest, std::abs(static_cast<double>(a.learned_output())));
+    limited = limited || has(a.faults(), Fault::saturated);
+    ua.push_back(static_cast<double>(a.learned_output()));
+    ub.push_back(static_cast<double>(b.learned_output()));
+  }
+  CHECK(ua == ub);  // the glitch taught nothing: both memories are the same, sample for sample
+  // e = sin never vanishes here (y = 0): the memory would settle at Q kr/(1 − Q) ≈ 20 times the
+  // error (Q(2π/20) = 0.976), far beyond the limit; it stops there and says so.
+  CHECK(limited);
+  CHECK(largest == 2.0);
+
+  // The wrapped controller saturated for longer than one period (⌈N⌉ = 20): frozen.
+  auto c = make();
+  c.controller().saturate = true;
+  for (int k = 0; k < 20; ++k) {
+    (void)c.step(S(1), S(0));
+    CHECK_FALSE(c.state().frozen);
+  }
+  (void)c.step(S(1), S(0));
+  CHECK(c.state().frozen);
+  CHECK_FALSE(c.learning());
+  // Frozen = replaying through Q with nothing added: the same as learning switched off by hand.
+  auto d = make();
+  d.controller().saturate = true;
+  for (int k = 0; k < 21; ++k) (void)d.step(S(1), S(0));
+  d.controller().saturate = false;
+  d.set_learning(false);
+  for (int k = 0; k < 60; ++k) {
+    (void)c.step(S(1), S(0));
+    (void)d.step(S(1), S(0));
+    CHECK(c.learned_output() == d.learned_output());
+  }
+  d.set_learning(true);
+  CHECK(d.learning());
+  c.controller().saturate = false;
+  (void)c.step(S(1), S(0));
+  CHECK_FALSE(c.state().frozen);
+  c.reset();
+  CHECK(c.state().tick == 0);
+  auto fresh = make();
+  CHECK(c.step(S(0.5), S(0.1)) == fresh.step(S(0.5), S(0.1)));
+}
+
+TEMPLATE_TEST_CASE("Repetitive: step, set_period and rephase do not allocate", "[repetitive]", float, double) {
+  using S = TestType;
+  auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())), {.period = S(80), .gain = S(0.05), .lead = 2}));
+  counting = true;
+  allocations = 0;
+  S acc = 0;
+  for (int k = 0; k < 10000; ++k) acc += rc.step(S(std::sin(k * 0.01)), k == 500 ? S(NAN) : S(0.1));
+  (void)rc.set_period(S(85.1));
+  rc.rephase(-7);
+  for (int k = 0; k < 1000; ++k) acc += rc.step(S(1), S(0));
+  counting = false;
+  CHECK(allocations == 0);
+  CHECK(std::isfinite(static_cast<double>(acc)));
+}
