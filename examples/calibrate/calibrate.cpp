@@ -4,6 +4,8 @@
 //
 //   magctl-calibrate            calibrate, starting from the committed preset
 //   magctl-calibrate --check    only measure the committed preset (no optimisation)
+//   magctl-calibrate --data DIR measure the committed preset and write the plot data of
+//                               docs/plants.md to DIR (scripts/plant-plots.sh draws them)
 //
 // Calibrated: pinning k, field per volt g_v, reversibility c, coil time constant τ. The other
 // parameters stay as the preset has them (docs/plants.md says where each comes from).
@@ -20,6 +22,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <string>
 #include <string_view>
 
 #include <nlopt.h>
@@ -129,15 +132,64 @@ void report(const Params& p) {
   std::printf("\nthe model explains %.0f %% of the thesis's %.0f µm loop\n", 100.0 * m.width / target_width, target_width);
 }
 
+/// The plot data: sweep.csv (u, y down, y up: ±11 V in 1 V steps), sweep_fine.csv (u, H, M,
+/// y, branch: 0.1 V steps), sine50.csv (amplitude, u, y over the last period at 50 Hz).
+bool write_data(const Params& p, const std::string& dir) {
+  const Actuator plant = Actuator::make(p).value();
+  const auto open = [&](const char* name) { return std::fopen((dir + "/" + name).c_str(), "w"); };
+  std::FILE* f = open("sweep.csv");
+  if (f == nullptr) return false;
+  const auto sweep = magctl::tools::dc_sweep(plant, 11.0, 1.0, sweep_hold);
+  std::fprintf(f, "u_V,y_down_um,y_up_um\n");
+  for (std::size_t i = 0; i < sweep.u.size(); ++i) std::fprintf(f, "%g,%.6g,%.6g\n", sweep.u[i], sweep.down[i], sweep.up[i]);
+  std::fclose(f);
+
+  f = open("sweep_fine.csv");
+  if (f == nullptr) return false;
+  std::fprintf(f, "u_V,H_kA_per_m,M_kA_per_m,y_um\n");
+  Actuator a = plant;
+  const auto level = [&](double u) {
+    for (int i = 0; i < 40; ++i) a.step(u);
+    std::fprintf(f, "%g,%.6g,%.6g,%.6g\n", u, a.field() / 1e3, a.magnetisation() / 1e3, a.output());
+  };
+  for (int i = 0; i <= 110; ++i) level(0.1 * i);
+  for (int i = 110; i >= -110; --i) level(0.1 * i);
+  for (int i = -110; i <= 110; ++i) level(0.1 * i);
+  std::fclose(f);
+
+  f = open("sine50.csv");
+  if (f == nullptr) return false;
+  std::fprintf(f, "amplitude_V,u_V,y_um\n");
+  for (const double amp : {1.0, 2.0, 3.0}) {
+    Actuator b = plant;
+    for (int k = 0; k <= 6 * 80; ++k) {  // the last period and its closing sample
+      const double u = amp * std::sin(2 * 3.141592653589793 * (k % 80) / 80.0);
+      const double y = b.step(u);
+      if (k >= 5 * 80) std::fprintf(f, "%g,%.6g,%.6g\n", amp, u, y);
+    }
+    std::fprintf(f, "\n\n");
+  }
+  std::fclose(f);
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const bool check = argc > 1 && std::string_view(argv[1]) == "--check";
-  if (argc > 2 || (argc == 2 && !check)) {
-    std::fprintf(stderr, "usage: magctl-calibrate [--check]\n");
+  const bool data = argc == 3 && std::string_view(argv[1]) == "--data";
+  const bool check = data || (argc == 2 && std::string_view(argv[1]) == "--check");
+  if (!(argc == 1 || check)) {
+    std::fprintf(stderr, "usage: magctl-calibrate [--check | --data DIR]\n");
     return 2;
   }
   Context ctx{magctl::sim::terfenol_actuator(sample_time)};
+  if (data) {
+    if (!write_data(ctx.base, argv[2])) {
+      std::fprintf(stderr, "magctl-calibrate: cannot write to %s\n", argv[2]);
+      return 1;
+    }
+    return 0;
+  }
   if (!check) {
     std::array<double, 4> lo{}, hi{}, step{};
     for (std::size_t i = 0; i < knobs.size(); ++i) {

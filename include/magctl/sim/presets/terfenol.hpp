@@ -18,7 +18,7 @@
 /// | k                              | 6341 A/m       | calibrated (start 3942, Dapino et al.)        |
 /// | c                              | 0.269          | calibrated (start 0.18, Dapino et al.)        |
 /// | g_v                            | 7985 A/m/V     | calibrated (start 7.7 kA/m/V)                 |
-/// | τ                              | 24 µs          | calibrated (coil L/R unknown)                 |
+/// | τ                              | 24 µs          | calibrated (L/R unknown); ≪ T: no effect at 4 kHz |
 ///
 /// Targets (thesis, 4 kHz) beside the model (magctl-calibrate --check; tests/sim/
 /// terfenol_preset_test.cpp measures them independently):
