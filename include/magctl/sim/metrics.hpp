@@ -115,7 +115,7 @@ class MetricAccumulator {
     if (!is_finite(options.fundamental_hz) || options.fundamental_hz < S(0))
       return make_error(ErrorCode::invalid_argument, who, ": fundamental_hz = ", options.fundamental_hz,
                         " must be finite and >= 0 (0: no gain and phase)");
-    if (options.fundamental_hz > S(1) / (S(2) * sample_time))
+    if (options.fundamental_hz > S(1) / (S(2) * sample_time) * (S(1) + S(8) * std::numeric_limits<S>::epsilon()))
       return make_error(ErrorCode::invalid_argument, who, ": fundamental_hz = ", options.fundamental_hz,
                         " must be <= the Nyquist frequency ", S(1) / (S(2) * sample_time), " Hz");
     if (!(options.u_limit > S(0)))
