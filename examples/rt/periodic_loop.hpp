@@ -264,9 +264,9 @@ template <class Tick>
   while (last == 0 || k < last) {
     if (detail::is_set(stop) || !detail::sleep_until(deadline, stop)) { stats.stopped = true; break; }
     const std::int64_t wake = detail::monotonic_ns();
-    stats.wakeup_ns.record(wake - deadline);
     const bool go = tick(k);
     const std::int64_t end = detail::monotonic_ns();
+    stats.wakeup_ns.record(wake - deadline);
     stats.compute_ns.record(end - wake);
     ++stats.ticks;
     if (!go) { stats.stopped = true; break; }
