@@ -23,7 +23,7 @@
 ///   D = 0 model sees one more sample of delay than its own difference equation, and a
 ///   feedthrough D is applied without an algebraic loop.
 /// - With delay d the controller's command reaches the plant d ticks later (the thesis's
-///   "computation delay inside the loop", SEED erratum 10: the loop's stability depends on it).
+///   "computation delay inside the loop"; docs/thesis.md, correction 10: the loop's stability depends on it).
 /// - The sample of the tick at which divergence is detected is recorded (its y_true(k) was
 ///   finite); y_true(k + 1) never is, so a record holds finite plant outputs only.
 /// - A non-finite command c(k − d) is not applied: the previous u is held and the sample gets
