@@ -215,10 +215,19 @@ TEST_CASE("tune_pid: deterministic with sensor noise; the effort weight lowers R
   CHECK(r1->search.x == r2->search.x);
   CHECK(r1->search.history == r2->search.history);
 
+  // The effort trade-off on one sine is a corner: for a linear loop y = T r, u = (T/G) r, so
+  //     J = RMS(e)/A + ρ_u RMS(u) ≥ ((1 − |T|) + ρ_u A |T|/|G|)/√2,
+  // linear in |T|: track (|T| ≈ 1, RMS(u) = A/(|G|√2)) while ρ_u < |G|/A, stop driving (u = 0,
+  // RMS(e)/A = 1/√2) above it. |G(50 Hz)| from the model's coefficients: ≈ 11.1 µm/V, so the
+  // switch is at ρ_u ≈ 0.55/V for A = 20 µm.
+  const std::complex<double> q = std::polar(1.0, -2 * std::numbers::pi * 50 * T);  // q⁻¹ at 50 Hz
+  const double g50 = std::abs((7.56088 - 7.5816 * q + 0.2708 * q * q) / (1.0 - 1.2872 * q + 0.29768 * q * q));
+  REQUIRE(g50 / 20 > 0.3);
+  REQUIRE(g50 / 20 < 1.0);
   const auto sc = thesis_scenario<double>();
   const auto make = [](std::span<const double> x) { return Pid<double>::make(pid<double>(x[0], x[1], x[2], x[3])); };
   std::vector<double> u_rms, e_rel;
-  for (const double w : {0.0, 0.2}) {
+  for (const double w : {0.3, 1.0}) {  // below and above g50/A
     o.effort_weight = w;
     const auto r = tune::tune_pid(pid<double>(0.01, 20), pid_bounds, sc, o, dm);
     REQUIRE(r.ok());
@@ -227,8 +236,10 @@ TEST_CASE("tune_pid: deterministic with sensor noise; the effort weight lowers R
     e_rel.push_back(ev.scenarios[0].relative_rms_error);
   }
   INFO("RMS(u) " << u_rms[0] << " -> " << u_rms[1] << ", RMS(e)/A " << e_rel[0] << " -> " << e_rel[1]);
-  CHECK(u_rms[1] < u_rms[0]);
-  CHECK(e_rel[1] > e_rel[0]);  // effort bought back with tracking
+  CHECK(u_rms[0] == Approx(20 / (g50 * std::numbers::sqrt2)).epsilon(0.02));
+  CHECK(e_rel[0] < 0.05);
+  CHECK(u_rms[1] < 0.05 * u_rms[0]);
+  CHECK(e_rel[1] == Approx(1 / std::numbers::sqrt2).epsilon(0.03));
 }
 
 TEST_CASE("tune_pid in float", "[tune]") {
@@ -243,35 +254,68 @@ TEST_CASE("tune_pid in float", "[tune]") {
 
 namespace {
 
-/// The thesis's observer-based boundary-layer SMC on the delay-free model (examples/firmware:
-/// observer poles s = −5, −5; ±4 V limits), built from the law's parameters.
+/// The thesis's observer-based SMC on the delay-free model (examples/firmware: observer poles
+/// s = −5, −5; ±4 V limits), built from the law's parameters: boundary layer (`Saturation`)
+/// for SwitchingParams, `VariableGainSlidingModeLaw<…, Saturation>` for VariableGainParams.
 struct SmcFactory {
   DiscreteStateSpace<double, 2> model = mou::delay_free_state_space<double>();
   Vec<double, 2> gain = place_observer_poles_from_s<double, 2>(
                             model, std::array<std::complex<double>, 2>{std::complex<double>(-5), std::complex<double>(-5)})
                             .value();
-  auto operator()(const SlidingModeParams<double>& p) const {
-    using Law = SlidingModeLaw<double, 2, Saturation>;
+  template <class Law, class P>
+  auto build(const P& p) const {
     using Obs = LuenbergerObserver<double, 2>;
     using R = decltype(make_observer_controller(std::declval<Obs>(), std::declval<Law>(), Limits<double>{-4, 4}));
     auto law = Law::make(model, p);
     if (!law.ok()) return R(law.error());
     return make_observer_controller(Obs::make(model, gain).value(), law.value(), Limits<double>{-4, 4});
   }
+  auto operator()(const SlidingModeParams<double>& p) const { return build<SlidingModeLaw<double, 2, Saturation>>(p); }
+  auto operator()(const VariableGainSmcParams<double>& p) const {
+    return build<VariableGainSlidingModeLaw<double, 2, Saturation>>(p);
+  }
 };
 
-}  // namespace
+/// The SMC scenario: the law's Ueq(k) produces the model's y(k), which this runner records as
+/// y_true(k + 1) (sim/closed_loop.hpp: a DiscretePlant's step result is the next tick's
+/// output), so the controller is given r(k + 1): preview 1. `plant_gain` scales B (a model
+/// error the law does not know), ±4 V.
+auto smc_scenario(double plant_gain, double noise_std) {
+  auto sc = thesis_scenario<double>(20, noise_std);
+  sc.loop.preview = 1;
+  sc.loop.u_limit = 4;
+  const auto b = mou::transfer_numerator<double>();
+  const auto scaled = Polynomial<double>::make({plant_gain * b[0], plant_gain * b[1], plant_gain * b[2]}).value();
+  const auto plant = realise<2>(scaled, mou::transfer_denominator<double>(), 0, T).value().system;
+  return tune::make_scenario([plant] { return DiscretePlant<double, 2>::make(plant); }, [] { return sine<double>(20); },
+                             sc.loop, sc.metrics);
+}
 
-TEST_CASE("tune_sliding_mode: the thesis's start improves, inside the bounds", "[tune]") {
+SlidingModeParams<double> thesis_smc() {
   SlidingModeParams<double> start;
   start.surface.lambda = 10;
   start.surface.sample_time = T;
   start.switching.gain = 2;
   const double d = mou::delay_free_state_space<double>().D()(0, 0);
-  start.switching.boundary_layer = 2 * d * 2 * (2 / T + 2 * 10);  // 2φ*, examples/firmware
+  start.switching.boundary_layer = 2 * d * 2 * (2 / T + 2 * 10);  // 2φ* = 2 D K (2/T + 2λ), examples/firmware
+  return start;
+}
+
+}  // namespace
+
+TEST_CASE("tune_sliding_mode: exact on the model, improves on a mismatched plant, inside the bounds", "[tune]") {
+  const auto start = thesis_smc();
   const tune::SlidingModeBounds bounds{{1, 2000}, {0, 8}, {1e3, 1e6}};
-  auto sc = thesis_scenario<double>();
-  sc.loop.u_limit = 4;
+  // On the model itself Ueq inverts the plant exactly and the observer starts at the state:
+  // the error is rounding.
+  const std::vector<double> x0{start.surface.lambda, start.switching.gain, start.switching.boundary_layer};
+  const auto exact = tune::evaluate(
+      std::span<const double>(x0), [&](std::span<const double>) { return SmcFactory{}(start); }, smc_scenario(1, 0));
+  REQUIRE(exact.ok());
+  CHECK(exact->cost < 1e-9);
+
+  // The plant's gain 20 % below the model's, sensor noise 0.05 µm.
+  const auto sc = smc_scenario(0.8, 0.05);
   tune::Options o;
   o.max_evaluations = 120;
   o.saturation_penalty = 1;
@@ -279,22 +323,13 @@ TEST_CASE("tune_sliding_mode: the thesis's start improves, inside the bounds", "
   REQUIRE(r.ok());
   INFO("SMC " << r->search.start_cost << " -> " << r->search.cost << ": lambda " << r->params.surface.lambda << ", K "
               << r->params.switching.gain << ", phi " << r->params.switching.boundary_layer);
-  CHECK(r->search.cost <= r->search.start_cost);
+  CHECK(r->search.cost < 0.9 * r->search.start_cost);
   CHECK((r->params.surface.lambda >= 1 && r->params.surface.lambda <= 2000));
   CHECK((r->params.switching.gain >= 0 && r->params.switching.gain <= 8));
   CHECK((r->params.switching.boundary_layer >= 1e3 && r->params.switching.boundary_layer <= 1e6));
   // The reported parameters reproduce the reported cost.
   const auto again = tune::evaluate(
-      std::span<const double>(r->search.x),
-      [](std::span<const double> x) {
-        SlidingModeParams<double> p;
-        p.surface.lambda = x[0];
-        p.surface.sample_time = T;
-        p.switching.gain = x[1];
-        p.switching.boundary_layer = x[2];
-        return SmcFactory{}(p);
-      },
-      sc, o);
+      std::span<const double>(r->search.x), [&](std::span<const double>) { return SmcFactory{}(r->params); }, sc, o);
   REQUIRE(again.ok());
   CHECK(again->cost == r->search.cost);
 
@@ -303,4 +338,35 @@ TEST_CASE("tune_sliding_mode: the thesis's start improves, inside the bounds", "
   const auto refused = tune::tune_sliding_mode(start, bad, SmcFactory{}, sc, o);
   REQUIRE_FALSE(refused.ok());
   CHECK(test::mentions(refused.error(), "start boundary_layer"));
+}
+
+TEST_CASE("tune_sliding_mode: the variable-gain law tunes lambda, a, K_max and phi", "[tune]") {
+  VariableGainSmcParams<double> start;
+  start.surface = thesis_smc().surface;
+  start.switching.a = 1.2;
+  start.switching.gain_min = 0;
+  start.switching.gain_max = 2;
+  start.switching.boundary_layer = thesis_smc().switching.boundary_layer;
+  start.switching.sample_time = T;
+  tune::SlidingModeBounds bounds{{1, 2000}, {0, 8}, {1e3, 1e6}};
+  bounds.a = {1, 3};
+  tune::Options o;
+  o.max_evaluations = 80;
+  std::size_t dims = 0;
+  o.progress = [&dims](const tune::Progress& p) {
+    dims = p.x.size();
+    return true;
+  };
+  const auto r = tune::tune_sliding_mode(start, bounds, SmcFactory{}, smc_scenario(0.8, 0), o);
+  REQUIRE(r.ok());
+  INFO("VG-SMC " << r->search.start_cost << " -> " << r->search.cost);
+  CHECK(dims == 4);
+  CHECK(r->search.cost <= r->search.start_cost);
+  CHECK(r->params.switching.a == r->search.x[1]);
+  CHECK(r->params.switching.gain_max == r->search.x[2]);
+  CHECK((r->params.switching.a >= 1 && r->params.switching.a <= 3));
+  bounds.a = {};  // [0, 0]: refused, named
+  const auto refused = tune::tune_sliding_mode(start, bounds, SmcFactory{}, smc_scenario(0.8, 0), o);
+  REQUIRE_FALSE(refused.ok());
+  CHECK(test::mentions(refused.error(), "bounds of a"));
 }
