@@ -262,9 +262,9 @@ TEST_CASE("JilesAtherton: step() does not touch the heap", "[sim]") {
   CHECK(counted == 0);
   // The counter does count.
   start_counting_allocations();
-  auto* probe = new std::vector<double>(100);
-  sum += double(probe->size());
-  delete probe;
+  std::vector<double> probe(100);
+  // Keep the probe's allocation: clang elides an unused new/delete pair (allowed since C++14).
+  asm volatile("" : : "g"(probe.data()) : "memory");
   CHECK(stop_counting_allocations() > 0);
 #else
   (void)counted;
