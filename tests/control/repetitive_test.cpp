@@ -116,8 +116,7 @@ struct NaiveMemory {
     const long t = static_cast<long>(urc.size()) - 1 - m;  // x(k − m) is complete now
     {
       const double past = t < 0 ? 0.0 : urc[static_cast<std::size_t>(t)];
-      const bool winds = std::abs(past) >= limit && past * kr * e > 0;  // anti-windup: not further into the limit
-      x.push_back(past + (winds ? 0.0 : kr * e));  // index t + m = k
+      x.push_back(std::clamp(past + kr * e, -limit, limit));  // anti-windup: never past the limit
     }
     return u;
   }
@@ -374,10 +373,10 @@ TEMPLATE_TEST_CASE("Repetitive: faults freeze learning; the memory stays bounded
   c.controller().saturate = true;
   for (int k = 0; k < 20; ++k) {
     (void)c.step(S(1), S(0));
-    CHECK_FALSE(c.state().frozen);
+    CHECK_FALSE(c.frozen());
   }
   (void)c.step(S(1), S(0));
-  CHECK(c.state().frozen);
+  CHECK(c.frozen());
   CHECK_FALSE(c.learning());
   // Frozen = replaying through Q with nothing added: the same as learning switched off by hand.
   auto d = make();
@@ -394,7 +393,7 @@ TEMPLATE_TEST_CASE("Repetitive: faults freeze learning; the memory stays bounded
   CHECK(d.learning());
   c.controller().saturate = false;
   (void)c.step(S(1), S(0));
-  CHECK_FALSE(c.state().frozen);
+  CHECK_FALSE(c.frozen());
   c.reset();
   CHECK(c.state().tick == 0);
   auto fresh = make();

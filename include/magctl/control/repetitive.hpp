@@ -33,9 +33,10 @@
 /// non-integer period N = fs/f_ref (4000/47 = 85.1…) is a fractional delay by linear
 /// interpolation (not Thiran: its all-pass is recursive and does not commute with the zero-
 /// phase Q over a stored period). The taps read the last period around delay N, so the
-/// "non-causal" taps of Q are samples already stored. Two ring buffers (s and u_rc) of a power-
-/// of-two capacity ≥ MaxPeriod + H + 2 are indexed by the tick counter masked with capacity − 1:
-/// one AND per tap, no modulo and no branch for the wrap.
+/// "non-causal" taps of Q are samples already stored. One ring of a power-of-two capacity
+/// ≥ MaxPeriod + H + 2 holds s(t) at slot t mod capacity (u_rc(t) provisionally, until e(t + m)
+/// completes it), mirrored one capacity on, so the 2H + 2 taps read contiguous memory from one
+/// masked index: no modulo, no branch for the wrap.
 ///
 /// | symbol | meaning                                     | rule                          |
 /// |--------|---------------------------------------------|-------------------------------|
@@ -46,8 +47,8 @@
 /// | limit  | bound on |u_rc|, actuator units              | > 0 (inf: none)               |
 ///
 /// ## Safety
-/// - |u_rc| ≤ limit; anti-windup: when u_rc(k − m) sits at the limit, an error that pushes
-///   further into it is not learned (`Fault::saturated` is raised while u_rc is limited).
+/// - |u_rc| ≤ limit, and every stored s within ±limit: an error that pushes a sample further
+///   into the limit is not learned (anti-windup); `Fault::saturated` while |u_rc| is at the limit.
 /// - A non-finite r or y: the wrapped controller holds (its own rule), nothing is learned and the
 ///   stored period keeps playing (no step in the command); `Fault::non_finite_input`.
 /// - The wrapped controller saturated for more than one period in a row: learning freezes
@@ -59,13 +60,15 @@
 ///   what was r(k + k_shift); the stored period is shifted (modulo N) so the learned command
 ///   follows the reference without a spike. There is no automatic detection: a phase step of a
 ///   periodic reference cannot be told from a disturbance within one sample.
-/// - `reset()` clears the memory and resets the wrapped controller.
+/// - `reset()` clears the memory and resets the wrapped controller. From rest u_rc(t < 0) = 0,
+///   so the first m errors are stored as s(−m … −1) = kr e(0 … m−1) and learned like the rest.
 ///
 /// Inputs r(k), y(k); output u(k); feedthrough as the wrapped controller's (u_rc(k) depends on
 /// e(k) only through the memory, one period later). `step` is O(H) on top of the wrapped
 /// controller (2H + 2 multiply-adds), noexcept, heap-free; `set_period`, `rephase` are O(N)
 /// (a stack array of the buffer's capacity). Models `Controller`.
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -119,10 +122,9 @@ struct RepetitiveParams {
 /// The memory's flags and counters, visible for logging.
 template <Scalar S>
 struct RepetitiveState {
-  std::uint64_t tick = 0;        ///< k: samples since reset
+  std::uint64_t tick = 0;          ///< k: samples since reset
   std::int64_t saturated_run = 0;  ///< consecutive samples the wrapped controller was saturated
-  bool frozen = false;           ///< learning frozen by a long saturation
-  S output = 0;                  ///< u_rc of the last step
+  S output = 0;                    ///< u_rc of the last step
 };
 
 template <Controller C, Scalar S = typename C::scalar_type, std::size_t MaxPeriod = 256, std::size_t QHalf = 1>
@@ -149,30 +151,28 @@ class Repetitive {
   /// u(k) = u_fb(k) + u_rc(k).
   [[nodiscard]] S step(S r, S y) noexcept {
     const S u_fb = inner_.step(r, y);
-    const Fault fb = inner_.faults();
     const std::uint64_t k = st_.tick;
-    // u_rc(k) from the stored period around delay N.
-    const std::uint64_t base = k - k_.first_delay;
-    S acc = S(0);
-    for (std::size_t j = 0; j < taps; ++j) acc += k_.h[j] * s_[(base - j) & mask];
-    const S u_rc = clamp(acc, -params_.limit, params_.limit);
-    urc_[k & mask] = u_rc;
+    // u_rc(k) from the stored period around delay N: taps contiguous thanks to the mirror,
+    // summed pairwise (a short dependency chain; none of it waits for this sample's inputs).
+    const S* p = ring_.data() + ((k - k_.read_offset) & mask);
+    const S acc = tap_sum(p, std::make_index_sequence<taps / 2>{});
+    const S u_rc = std::min(std::max(acc, k_.low), k_.high);
+    // Provisional s(k) = u_rc(k), completed (with its mirror) at tick k + m before any tap reads it.
+    ring_[k & mask] = u_rc;
 
+    // s(k − m) = u_rc(k − m) + kr e(k), kept within ±limit: nothing is learned further into the
+    // limit (anti-windup), nothing while frozen, nothing from a non-finite sample.
     const S learn = k_.gain * (r - y);  // non-finite for a non-finite r or y (also with kr = 0)
-    const bool valid = is_finite(learn);
-    st_.saturated_run = has(fb, Fault::saturated) ? st_.saturated_run + 1 : 0;
-    st_.frozen = st_.saturated_run > k_.whole_period;
-    // s(k − m) = u_rc(k − m) + kr e(k), unless learning is off or would wind further into the limit.
+    const std::int64_t run = has(inner_.faults(), Fault::saturated) ? st_.saturated_run + 1 : 0;
+    st_.saturated_run = run;
+    const bool learn_now = (std::abs(learn) <= std::numeric_limits<S>::max()) & (run <= freeze_after_);
     const std::size_t slot = (k - k_.lead) & mask;
-    const S past = urc_[slot];
-    S inc = valid && learning_ && !st_.frozen ? learn : S(0);
-    if (inc * past > S(0) && !(std::abs(past) < params_.limit)) inc = S(0);
-    s_[slot] = past + inc;
+    const S next = ring_[slot] + (learn_now ? learn : S(0));
+    put(slot, std::min(std::max(next, k_.low), k_.high));
 
     st_.tick = k + 1;
     st_.output = u_rc;
-    faults_ = fb | (valid ? Fault::none : Fault::non_finite_input) |
-              (acc != u_rc ? Fault::saturated : Fault::none);
+    last_learn_ = learn;  // the flags are derived in faults(), off the sample path
     return u_fb + u_rc;
   }
 
@@ -185,9 +185,10 @@ class Repetitive {
     const detail_coeffs old = k_;
     params_ = params;
     k_ = k.value();
+    set_learning(learning_);
     // A new lead leaves delays lead' + 1 … lead uncompleted (or completes them twice): refill
     // them from one period earlier, as a new period does.
-    if (params.period != old_period || k_.lead != old.lead) remap(old, old_period, params.period / old_period, S(0));
+    if (params.period != old_period || k_.lead != old.lead) remap(old, old_period, old_period / params.period, S(0));
     return {};
   }
 
@@ -209,21 +210,28 @@ class Repetitive {
   }
 
   /// Freezes (false) or resumes (true) learning by hand; the stored period keeps playing.
-  void set_learning(bool on) noexcept { learning_ = on; }
-  [[nodiscard]] bool learning() const noexcept { return learning_ && !st_.frozen; }
+  void set_learning(bool on) noexcept {
+    learning_ = on;
+    freeze_after_ = on ? k_.whole_period : -1;
+  }
+  [[nodiscard]] bool learning() const noexcept { return learning_ && !frozen(); }
+  /// Learning frozen by a saturation of the wrapped controller longer than one period (⌈N⌉).
+  [[nodiscard]] bool frozen() const noexcept { return st_.saturated_run > k_.whole_period; }
 
   /// Clears the memory and resets the wrapped controller.
   void reset() noexcept {
     inner_.reset();
-    s_.fill(S(0));
-    urc_.fill(S(0));
+    ring_.fill(S(0));
     st_ = State{};
-    faults_ = Fault::none;
+    last_learn_ = S(0);
   }
 
   /// The wrapped controller's flags of the last step OR-ed with the memory's
-  /// (non_finite_input, saturated when |u_rc| was limited).
-  [[nodiscard]] Fault faults() const noexcept { return faults_; }
+  /// (non_finite_input: nothing learned; saturated: |u_rc| at the limit).
+  [[nodiscard]] Fault faults() const noexcept {
+    return inner_.faults() | (is_finite(last_learn_) ? Fault::none : Fault::non_finite_input) |
+           (std::abs(st_.output) < params_.limit ? Fault::none : Fault::saturated);
+  }
   /// u_rc of the last step.
   [[nodiscard]] S learned_output() const noexcept { return st_.output; }
   [[nodiscard]] const Params& params() const noexcept { return params_; }
@@ -235,11 +243,12 @@ class Repetitive {
   static constexpr std::uint64_t mask = capacity - 1;
 
   struct detail_coeffs {
-    std::array<S, taps> h{};
-    std::uint64_t first_delay = 0;   // D0 = ⌊N⌋ − H
+    std::array<S, taps> h{};         // h[j] multiplies s(k − D0 − taps + 1 + j): oldest first
+    std::uint64_t read_offset = 0;   // D0 + taps − 1, D0 = ⌊N⌋ − H
     std::uint64_t lead = 0;
     std::int64_t whole_period = 0;   // ⌈N⌉
     S gain = 0;
+    S low = 0, high = 0;             // ∓limit
   };
 
   [[nodiscard]] static Result<detail_coeffs> design(const Params& p) noexcept {
@@ -286,54 +295,65 @@ class Repetitive {
       S v = S(0);
       if (j <= 2 * QHalf) v += (S(1) - f) * p.q[j >= QHalf ? j - QHalf : QHalf - j];
       if (j >= 1) v += f * p.q[j - 1 >= QHalf ? j - 1 - QHalf : QHalf - (j - 1)];
-      k.h[j] = v;
+      k.h[taps - 1 - j] = v;
     }
-    k.first_delay = static_cast<std::uint64_t>(whole) - QHalf;
+    k.read_offset = static_cast<std::uint64_t>(whole) - QHalf + taps - 1;
     k.lead = static_cast<std::uint64_t>(p.lead);
     k.whole_period = static_cast<std::int64_t>(std::ceil(p.period));
     k.gain = p.gain;
+    k.low = -p.limit;
+    k.high = p.limit;
     return k;
   }
 
-  /// Rewrites both buffers so that the new value at delay d is the old one at delay a·d + b
-  /// (linear interpolation; wrapped by the old period into the stored range).
+  template <std::size_t... I>
+  [[nodiscard, gnu::always_inline]] S tap_sum(const S* p, std::index_sequence<I...>) const noexcept {
+    return ((k_.h[2 * I] * p[2 * I] + k_.h[2 * I + 1] * p[2 * I + 1]) + ...);
+  }
+
+  /// Writes slot i and its mirror one capacity on, so that the taps always read contiguous
+  /// memory (two stores, no compare: cheaper than mirroring only the slots the taps wrap into).
+  void put(std::size_t i, S v) noexcept {
+    ring_[i] = v;
+    ring_[i + capacity] = v;
+  }
+
+  /// Rewrites the ring so that the new value at delay d is the old one at delay a·d + b (linear
+  /// interpolation between the completed samples, delays ≥ old lead + 1, wrapped by the old
+  /// period into the stored range). The provisional slots (delays 1 … lead') take the value
+  /// one period earlier, where u_rc ≈ s.
   void remap(const detail_coeffs& old, S old_period, S a, S b) noexcept {
     std::array<S, capacity> tmp{};
-    const std::uint64_t k = st_.tick;  // the next tick: s is stored for delays ≥ lead + 1, u_rc for ≥ 1
-    const auto pull = [&](const std::array<S, capacity>& buf, S d, S newest) noexcept {
-      S src = a * d + b;
-      const S oldest = static_cast<S>(capacity) - S(2) + newest - S(1);
+    const std::uint64_t k = st_.tick;  // the next tick
+    const S newest = static_cast<S>(old.lead + 1);
+    const S oldest = static_cast<S>(capacity) - S(2);
+    for (std::uint64_t d = 1; d <= capacity; ++d) {
+      S src = a * static_cast<S>(d) + b;
       while (src < newest) src += old_period;
       while (src > oldest) src -= old_period;
-      if (src < newest) src = newest;
+      src = clamp(src, newest, oldest);
       const S fl = std::floor(src);
       const S fr = src - fl;
       const auto di = static_cast<std::uint64_t>(fl);
-      return (S(1) - fr) * buf[(k - di) & mask] + fr * buf[(k - di - 1) & mask];
-    };
-    // s: the new memory is read at delays lead' + 1 … first_delay' + taps (+ growth); fill the
-    // whole ring from delay lead' + 1 on.
-    const S s_newest = static_cast<S>(old.lead + 1);
-    for (std::uint64_t d = k_.lead + 1; d < capacity + k_.lead; ++d)
-      tmp[(k - d) & mask] = pull(s_, static_cast<S>(d), s_newest);
-    s_ = tmp;
-    for (std::uint64_t d = 1; d < capacity; ++d) tmp[(k - d) & mask] = pull(urc_, static_cast<S>(d), S(1));
-    urc_ = tmp;
+      tmp[(k - d) & mask] = (S(1) - fr) * ring_[(k - di) & mask] + fr * ring_[(k - di - 1) & mask];
+    }
+    for (std::size_t i = 0; i < capacity; ++i) put(i, tmp[i]);
   }
 
   Repetitive(C controller, const Params& params, const detail_coeffs& k) noexcept
       : inner_(std::move(controller)), params_(params), k_(k) {
+    set_learning(true);
     reset();
   }
 
   C inner_;
   Params params_;
   detail_coeffs k_;
-  std::array<S, capacity> s_{};
-  std::array<S, capacity> urc_{};
+  std::array<S, 2 * capacity> ring_{};  // s(t) at slot t mod capacity, mirrored one capacity on
   State st_{};
   bool learning_ = true;
-  Fault faults_ = Fault::none;
+  std::int64_t freeze_after_ = 0;  // learn while saturated_run ≤ this: ⌈N⌉, or −1 when learning is off
+  S last_learn_ = 0;
 };
 
 /// `Repetitive<C>::make` with the template arguments deduced from the controller.
