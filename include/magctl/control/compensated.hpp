@@ -112,6 +112,12 @@ class InverseCompensated {
   }
 
   [[nodiscard]] Fault faults() const noexcept { return controller_.faults() | inverse_.faults() | own_; }
+  /// The controller's reference look-ahead, if it has one (ObserverController): pass r(k + h).
+  [[nodiscard]] int horizon() const noexcept
+    requires requires(const C& c) { { c.horizon() } -> std::convertible_to<int>; }
+  {
+    return controller_.horizon();
+  }
   [[nodiscard]] S output() const noexcept { return u_; }
   [[nodiscard]] S gain() const noexcept { return gain_; }
   [[nodiscard]] const Limits<S>& limits() const noexcept { return limits_; }
@@ -164,6 +170,12 @@ class HysteresisFeedforward {
   }
 
   [[nodiscard]] Fault faults() const noexcept { return controller_.faults() | inverse_.faults() | own_; }
+  /// The controller's reference look-ahead, if it has one (ObserverController): pass r(k + h).
+  [[nodiscard]] int horizon() const noexcept
+    requires requires(const C& c) { { c.horizon() } -> std::convertible_to<int>; }
+  {
+    return controller_.horizon();
+  }
   [[nodiscard]] S output() const noexcept { return u_; }
   /// The limited feed-forward term of the last sample, volts.
   [[nodiscard]] S feedforward() const noexcept { return feedforward_; }
