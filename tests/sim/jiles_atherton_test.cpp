@@ -221,6 +221,27 @@ TEMPLATE_TEST_CASE("JilesAtherton: a non-finite command is flagged and the last 
   }
 }
 
+TEMPLATE_TEST_CASE("JilesAtherton: large field jumps stay physical; absurd commands saturate", "[sim]", float, double) {
+  using S = TestType;
+  // |M| ≤ M_s holds for the model (M_an and M_irr are bounded by M_s). ±11 V alternating every
+  // sample moves H by 176 kA/m per period: 4 fixed substeps of 44 kA/m (6a) overshot to 2.7 M_s
+  // before the step count adapted; now every period keeps |M| < M_s.
+  for (const double big : {4.0, 11.0, 50.0, 1e30}) {
+    auto plant = made(JilesAthertonActuator<S>::make(terfenol_actuator(S(sample_time))));
+    double worst = 0;
+    bool saturated = false;
+    for (int k = 0; k < 200; ++k) {
+      const S y = plant.step(S(k % 2 == 0 ? big : -big));
+      REQUIRE(std::isfinite(y));
+      saturated = saturated || has(plant.faults(), Fault::saturated);
+      worst = std::max(worst, std::abs(double(plant.magnetisation())) / 7.65e5);
+    }
+    INFO("+-" << big << " V: max |M|/M_s = " << worst);
+    CHECK(worst < 1.0);
+    CHECK(saturated == (big > 250));  // the clamp is at ±256 a = ±1.8 MA/m ≈ ±220 V with the preset
+  }
+}
+
 TEST_CASE("JilesAtherton: substeps converge at second order; 4 are within 0.01 um at 50 Hz", "[sim]") {
   // Against 1024 substeps, 3 V at 50 Hz over 3 periods. Heun is second order in the H step, so
   // doubling the substeps divides the error by about 4 (accepted: by more than 3).

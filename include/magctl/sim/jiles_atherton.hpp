@@ -69,12 +69,17 @@
 /// `output()` is the last returned value (0 after reset()). No direct feedthrough.
 /// A non-finite u raises `Fault::non_finite_input` for that step and the last finite u is held;
 /// the output stays finite. `step` is noexcept, heap-free and O(substeps): two Langevin
-/// evaluations (one exp each) per substep. `reset()` costs a fixed 2000 Heun steps (the
-/// initial curve); it is not a per-sample function.
+/// evaluations (one exp each) per substep. Substeps longer than h = a/2 in H make the
+/// explicit step overshoot (|M| > M_s), so a period whose field moves further than
+/// substeps · h takes ⌈|ΔH|/h⌉ steps instead, at most `max_substeps` (1024); and the commanded
+/// field is clamped to ±max(512 h, 2|H_bias|) (±1.8 MA/m, ≈ ±220 V with the preset), raising
+/// `Fault::saturated`. With the preset, 4 substeps cover a command change of 1.75 V per sample.
+/// `reset()` costs a fixed 2000 Heun steps (the initial curve); it is not a per-sample function.
 ///
 /// Keep |u| where H stays positive (above −H_bias/g_v ≈ −5 V with the preset): through H = 0
 /// the strain folds into a "butterfly" (λ ∝ M²) and the actuator's gain changes sign.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -195,6 +200,8 @@ class JilesAthertonActuator {
   using scalar_type = S;
   using Params = JilesAthertonParams<S>;
   using State = JilesAthertonState<S>;
+  /// The most Heun steps one sample takes (large field jumps, see `step`).
+  static constexpr int max_substeps = 1024;
 
   /// Validates every parameter (Error names it and the rule) and starts at rest (reset()).
   [[nodiscard]] static Result<JilesAthertonActuator> make(const Params& p) noexcept {
@@ -251,6 +258,8 @@ class JilesAthertonActuator {
     plant.um_per_m2_ = S(1e6 * double(p.rod_length) * 1.5 * double(p.saturation_magnetostriction) / (ms * ms));
     plant.inv_a_ = S(1) / p.anhysteretic_shape;
     plant.ms_over_a_ = p.saturation_magnetisation / p.anhysteretic_shape;
+    plant.h_step_ = p.anhysteretic_shape / S(2);
+    plant.field_limit_ = std::max(S(max_substeps / 2) * plant.h_step_, S(2) * std::abs(p.bias_field));
     plant.mechanics_ = p.natural_frequency_hz > S(0);
     if (plant.mechanics_) {
       const auto z = detail::second_order_zoh(2.0 * 3.14159265358979323846 * double(p.natural_frequency_hz),
@@ -277,10 +286,20 @@ class JilesAthertonActuator {
       faults_ = Fault::non_finite_input;
       u = state_.u_held;
     }
-    const S h_cmd = params_.bias_field + params_.field_per_volt * u;
+    S h_cmd = params_.bias_field + params_.field_per_volt * u;
+    if (!(std::abs(h_cmd) <= field_limit_)) {
+      h_cmd = h_cmd > S(0) ? field_limit_ : -field_limit_;
+      faults_ |= Fault::saturated;
+    }
     const S h0 = state_.field;
     const S h1 = h_cmd + (h0 - h_cmd) * coil_decay_;
-    integrate(h0, h1, params_.substeps);
+    // More substeps when the field jumps further than substeps · h_step_ in one period (an
+    // explicit step much longer than a or k overshoots: |M| > M_s); at most max_substeps.
+    const S jumps = std::abs(h1 - h0) / h_step_;
+    const int n = jumps > S(params_.substeps)
+                      ? (jumps < S(max_substeps) ? static_cast<int>(std::ceil(jumps)) : max_substeps)
+                      : params_.substeps;
+    integrate(h0, h1, n);
     state_.field = h1;
     const S ys_prev = state_.static_output;
     const S ys = static_displacement(state_.magnetisation);
@@ -378,6 +397,8 @@ class JilesAthertonActuator {
   S inv_a_ = 0;
   S ms_over_a_ = 0;
   S m_rest_ = 0;
+  S h_step_ = 1;       ///< the longest H step a substep takes before more are added: a/2
+  S field_limit_ = 0;  ///< |H_c| is clamped here (Fault::saturated): max(512 h_step_, 2|H_bias|)
   bool mechanics_ = false;
   S phi_[2][2] = {{0, 0}, {0, 0}};
   S gamma_[2] = {0, 0};
