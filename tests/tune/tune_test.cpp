@@ -25,8 +25,7 @@ namespace {
 
 using namespace magctl;
 
-/// y(k+1) = g u(k) (a Plant; g = 0 is refused by nothing, a large g with the unstable
-/// `Integrator` below diverges).
+/// y(k+1) = g u(k), a Plant.
 template <class S>
 struct StaticGain {
   using scalar_type = S;
@@ -92,6 +91,9 @@ auto gain_scenario(double g, double weight = 1.0, S u_limit = std::numeric_limit
 }
 
 std::vector<double> v(double a) { return {a}; }
+
+static_assert(Plant<StaticGain<double>> && Plant<UnstablePlant<float>>);
+static_assert(Controller<Feedforward<double>> && Controller<Feedforward<float>>);
 
 }  // namespace
 
