@@ -242,6 +242,19 @@ TEST_CASE("tune: stops at max_evaluations, or when the progress callback says so
   REQUIRE(r.ok());
   CHECK(r->evaluations == 7);
   CHECK(r->stop == tune::Stop::max_evaluations);
+  // A loose step tolerance ends the 1-D search long before 1000 evaluations.
+  o.max_evaluations = 1000;
+  o.xtol_rel = 1e-3;
+  for (const auto alg : {tune::Algorithm::sbplx, tune::Algorithm::bobyqa, tune::Algorithm::cobyla}) {
+    o.algorithm = alg;
+    r = tune::tune(x0, lo, hi, make_feedforward<double>, sc, o);
+    REQUIRE(r.ok());
+    INFO("algorithm " << static_cast<int>(alg) << ": " << r->evaluations << " evaluations");
+    CHECK(r->stop == tune::Stop::xtol_reached);
+    CHECK(r->evaluations < 200);
+    CHECK(r->x[0] == Approx(0.5).margin(3 * 1e-3 * 3.0));  // x* = 1/g, within a few tolerances of the range 3
+  }
+  o.algorithm = tune::Algorithm::sbplx;
   o.max_evaluations = 100;
   o.progress = [](const tune::Progress& p) { return p.evaluation < 4; };
   r = tune::tune(x0, lo, hi, make_feedforward<double>, sc, o);
