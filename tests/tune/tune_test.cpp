@@ -289,8 +289,18 @@ TEST_CASE("tune: bad bounds, starts and options are refused, naming the index", 
   REQUIRE_FALSE(r.ok());
   CHECK_THAT(std::string(r.error().what()), Catch::Contains("refused the start") && Catch::Contains("must be >= 0"));
   tune::Options o;
-  o.max_evaluations = 0;
   const std::vector<double> x0{0.1}, lo{0.0}, hi{1.0};
+  // Scenario weights: finite, >= 0, not all 0.
+  auto w = tune::tune(x0, lo, hi, make_feedforward<double>, std::tuple(sc, gain_scenario<double>(2, -1.0)), o);
+  REQUIRE_FALSE(w.ok());
+  CHECK_THAT(std::string(w.error().what()), Catch::Contains("scenario 1's weight"));
+  w = tune::tune(x0, lo, hi, make_feedforward<double>, gain_scenario<double>(2, 0.0), o);
+  REQUIRE_FALSE(w.ok());
+  CHECK_THAT(std::string(w.error().what()), Catch::Contains("total weight 0"));
+  using Sc = std::remove_const_t<decltype(sc)>;
+  w = tune::tune(x0, lo, hi, make_feedforward<double>, std::vector<Sc>{}, o);
+  CHECK_FALSE(w.ok());
+  o.max_evaluations = 0;
   CHECK_THAT(std::string(tune::tune(x0, lo, hi, make_feedforward<double>, sc, o).error().what()),
              Catch::Contains("max_evaluations"));
 }

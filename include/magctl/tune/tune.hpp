@@ -255,8 +255,6 @@ template <class C, class Sc>
   using S = typename Sc::scalar_type;
   static_assert(std::is_same_v<typename C::scalar_type, S>,
                 "tune: the controller's scalar must be the scenario's (LoopOptions<S>)");
-  if (!(sc.weight >= 0) || !std::isfinite(sc.weight))
-    return make_error(ErrorCode::invalid_argument, "tune: scenario weight = ", sc.weight, " must be finite and >= 0");
   auto make_plant = sc.make_plant;
   auto make_reference = sc.make_reference;
   auto plant = made(make_plant);
@@ -300,7 +298,16 @@ template <class MakeController, class Scenarios, class Stability = NoStabilityCh
   MAGCTL_TRY(detail::check_options(options));
   Evaluation ev;
   double weights = 0;
-  detail::for_each_scenario(scenarios, [&](const auto& s) { weights += s.weight; });
+  int count = 0, bad = -1;
+  detail::for_each_scenario(scenarios, [&](const auto& s) {
+    if (bad < 0 && (!(s.weight >= 0) || !std::isfinite(s.weight))) bad = count;
+    weights += s.weight;
+    ++count;
+  });
+  if (bad >= 0) return make_error(ErrorCode::invalid_argument, "tune: scenario ", bad, "'s weight must be finite and >= 0");
+  if (!(weights > 0))
+    return make_error(ErrorCode::invalid_argument, "tune: ", count, " scenarios with total weight ", weights,
+                      "; at least one must have weight > 0");
   const double radius = stability(x);
   ev.closed_loop_radius = radius;
   if (!(radius < options.stability_radius)) {
