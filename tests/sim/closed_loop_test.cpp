@@ -34,6 +34,7 @@ using magctl::test::mentions;
 namespace {
 bool armed = false;
 std::size_t allocations = 0;
+void* volatile escaped = nullptr;
 
 void* counted_alloc(std::size_t n) {
   if (armed) ++allocations;
@@ -523,11 +524,12 @@ TEMPLATE_TEST_CASE("run_closed_loop: no heap allocation per sample (Recorder and
   CHECK(ok3);
   CHECK(allocations == 0);
   CHECK(metrics.result().samples == n - 2000);
-  // Positive control: the counter sees an allocation made while armed.
+  // Positive control: the counter sees an allocation made while armed (the pointer escapes
+  // into a volatile, so no optimiser may elide the new/delete pair).
   {
     Armed guard;
     std::vector<S> v(10);
-    (void)v;
+    escaped = v.data();
   }
   CHECK(allocations == 1);
 }
