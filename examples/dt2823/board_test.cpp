@@ -381,3 +381,27 @@ TEST_CASE("port I/O without the privilege is a clear error, not a crash", "[dt28
   CHECK(WEXITSTATUS(status) == 0);
 }
 #endif
+
+static_assert(PortIo<Board>);
+static_assert(PortIo<Recorded>);
+static_assert(AnalogIo<Dt2823<Board>>);
+static_assert(AnalogIo<Dt2823<Recorded, float>>);
+#if DT2823_HAS_PORT_IO
+static_assert(PortIo<LinuxPortIo>);
+#endif
+
+TEST_CASE("float: the adapter and the board in single precision", "[dt2823]") {
+  using FPlant = magctl::DiscretePlant<float, 2>;
+  using FBoard = SimulatedBoard<FPlant>;
+  auto b = made(FBoard::make(made(FPlant::make(mou::delay_free_state_space<float>()))));
+  auto adc = made(Dt2823<FBoard, float>::make(std::move(b)));
+  REQUIRE(adc.start().ok());
+  REQUIRE(adc.write_volts(1.5f).ok());
+  CHECK(adc.io().da_volts() == Approx(std::round(1.5 * 3276.8) / 3276.8).epsilon(1e-6));
+  auto v = adc.read_volts();
+  REQUIRE(v.ok());
+  // One step of 1.5 V through D = 7.56088 µm/V: y = 11.34 µm → 0.05207 V at the A/D.
+  CHECK(*v == Approx(7.56088 * (4915.0 / 3276.8) / 217.8).margin(1.0 / 3276.8));
+  REQUIRE(adc.zero_output().ok());
+  CHECK(adc.io().da_volts() == 0.0f);
+}
