@@ -14,6 +14,8 @@
 
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/model/presets/mou2002.hpp"
+#include "magctl/model/realisation.hpp"
+#include "magctl/model/transfer_function.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
 #include "magctl/sim/reference.hpp"
@@ -126,6 +128,43 @@ TEST_CASE("closed_loop_radius agrees with suggest_pid's on the thesis model, and
   const auto ev_above = tune::evaluate(std::span<const double>(above), make, sc).value();
   CHECK_FALSE(ev_below.scenarios[0].diverged);
   CHECK(ev_above.scenarios[0].diverged);
+}
+
+TEST_CASE("design_model: the dead time counts; transfer function and realisation agree; the simulation confirms",
+          "[tune]") {
+  // The model as identified: B/F behind nk = 3 samples (DelayedPlant), + 1 for the runner.
+  const auto real = mou::faithful_realisation<double>();
+  const auto tf = TransferFunction<double>::make(mou::transfer_numerator<double>(), mou::transfer_denominator<double>(),
+                                                 mou::transfer_dead_time)
+                      .value();
+  const auto from_real = tune::design_model(real, 1);
+  const auto from_tf = tune::design_model(tf, T, 1);
+  const auto delay_free = tune::design_model(mou::delay_free_state_space<double>(), 0, 1);
+  const auto critical = [](const tune::DesignModel& dm) {
+    double lo = 0, hi = 1;
+    for (int i = 0; i < 60; ++i) {
+      const double mid = (lo + hi) / 2;
+      (tune::closed_loop_radius(pid<double>(mid, 0, 0, 0), dm) < 1 ? lo : hi) = mid;
+    }
+    return lo;
+  };
+  const double k_real = critical(from_real), k_tf = critical(from_tf), k_free = critical(delay_free);
+  INFO("critical kp: realisation " << k_real << ", transfer function " << k_tf << ", delay-free " << k_free);
+  CHECK(k_real == Approx(k_tf).epsilon(1e-9));
+  CHECK(k_real < 0.9 * k_free);  // more delay, less gain margin
+  // A P loop on the delayed plant: settles just below the critical gain, diverges just above.
+  sim::LoopOptions<double> loop;
+  loop.sample_time = T;
+  loop.samples = 8000;
+  loop.divergence_bound = 1e4;  // 500 times the reference
+  sim::MetricOptions<double> metrics;
+  metrics.amplitude = 20;
+  const auto sc = tune::make_scenario([real] { return DelayedPlant<double, 2>::make(real.system, real.dead_time); },
+                                      [] { return sine<double>(20); }, loop, metrics);
+  const auto make = [](std::span<const double> x) { return Pid<double>::make(pid<double>(x[0], 0, 0, 0)); };
+  const std::vector<double> below{0.97 * k_real}, above{1.03 * k_real};
+  CHECK_FALSE(tune::evaluate(std::span<const double>(below), make, sc).value().scenarios[0].diverged);
+  CHECK(tune::evaluate(std::span<const double>(above), make, sc).value().scenarios[0].diverged);
 }
 
 TEST_CASE("tune_pid: a bad start improves by a factor, and the tuned PID beats suggest_pid's", "[tune]") {
