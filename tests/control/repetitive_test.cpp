@@ -200,15 +200,17 @@ TEMPLATE_TEST_CASE("Repetitive: make and set_params refuse bad parameters, namin
   CHECK(rc.params().period == S(80));
 }
 
-TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise floor and Q's leak", "[repetitive]",
+TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise floor", "[repetitive]",
                    float, double) {
   using S = TestType;
-  // d at the plant input: 0.5 V at 50 Hz and 0.2 V at 150 Hz; sensor noise σ = 0.02 µm.
-  const double n = 80, sigma = 0.02, kr = 0.05;
-  const int m = 2;
+  // d at the plant input: 0.5 V at 50 Hz and 0.2 V at 150 Hz; sensor noise σ = 0.02 µm. A
+  // narrow Q = [0.02 0.96 0.02] leaks little at the harmonics (lead m = 3 keeps the design
+  // stable with it: margin 0.13 by control/repetitive_design.hpp).
+  const double n = 80, sigma = 0.02, kr = 0.1, qa = 0.02;
+  const int m = 3;
   Loop<S> loop;
   auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())),
-                                          {.period = S(n), .gain = S(kr), .lead = m}));
+                                          {.period = S(n), .gain = S(kr), .lead = m, .q = {S(1 - 2 * qa), S(qa)}}));
   auto pid_alone = made(Pid<S>::make(loop_pid<S>()));
   Loop<S> loop_alone;
   std::mt19937_64 gen(11);
@@ -228,39 +230,47 @@ TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise 
   const std::size_t end = e.size(), from = end - 100 * 80;
   const double ss = rms(e, from, end), ss_alone = rms(e_alone, from, end);
 
-  // The oracle, from frequency responses (model/analysis.hpp and the PI written out here):
-  // noise reaches y_true through T = GC/(1 + GC): floor² = σ²/π ∫₀^π |T|² dθ (Parseval; the
-  // memory's notches at the harmonics are too narrow to count); each disturbance harmonic
-  // leaves |G S_rc| d_h with S_rc = S (1 − Q)/(1 − Q (1 − kr e^{jθm} P)) at z^N = 1.
+  // The oracle, from frequency responses (model/analysis.hpp and the PI written out here). The
+  // memory is linear, u_rc = M e_m with M = kr z^m Q z^−N/(1 − Q z^−N), so the noise reaches
+  // y_true through T = G(C + M)/(1 + G(C + M)): floor² = σ²/π ∫₀^π |T|² dθ (Parseval, on a grid
+  // fine enough for the memory's notches at every harmonic); each disturbance harmonic leaves
+  // |G S_rc| d_h with S_rc = S (1 − Q)/(1 − Q (1 − kr e^{jθm} P)) at z^N = 1.
   const auto g = presets::mou2002::faithful_state_space<double>();
   const auto resp = [&](double th) {
-    const std::complex<double> gz = made(frequency_response(g, std::min(th * 4000 / (2 * pi), 2000.0)));
+    const std::complex<double> gz = frequency_response(g, std::min(th * 4000 / (2 * pi), 2000.0)).value();
     const std::complex<double> zi = std::polar(1.0, -th);
     const std::complex<double> c = 0.01 + 20.0 / 4000 / 2 * (1.0 + zi) / (1.0 - zi);
     return std::pair{gz, c};
   };
-  double t2 = 0;
-  const int grid = 4000;
+  double t2 = 0, t2_fb = 0;
+  const int grid = 200000;
   for (int i = 1; i <= grid; ++i) {  // midpoint rule on (0, π)
-    const auto [gz, c] = resp(pi * (i - 0.5) / grid);
-    t2 += std::norm(gz * c / (1.0 + gz * c)) / grid;
+    const double th = pi * (i - 0.5) / grid;
+    const auto [gz, c] = resp(th);
+    const double qv = 1 - 2 * qa + 2 * qa * std::cos(th);
+    const std::complex<double> qzn = qv * std::polar(1.0, -th * n);
+    const std::complex<double> mem = kr * std::polar(1.0, th * m) * qzn / (1.0 - qzn);
+    t2 += std::norm(gz * (c + mem) / (1.0 + gz * (c + mem))) / grid;
+    t2_fb += std::norm(gz * c / (1.0 + gz * c)) / grid;
   }
-  const double floor = sigma * std::sqrt(t2);
+  const double floor = sigma * std::sqrt(t2), floor_fb = sigma * std::sqrt(t2_fb);
   double leak2 = 0;
   for (auto [h, amp] : {std::pair{1, 0.5}, std::pair{3, 0.2}}) {
     const double th = 2 * pi * h / n;
     const auto [gz, c] = resp(th);
     const std::complex<double> s = 1.0 / (1.0 + gz * c), p = gz * s;
-    const double qv = 0.5 + 0.5 * std::cos(th);
+    const double qv = 1 - 2 * qa + 2 * qa * std::cos(th);
     const std::complex<double> s_rc = s * (1 - qv) / (1.0 - qv * (1.0 - kr * std::polar(1.0, th * m) * p));
     leak2 += std::norm(gz * s_rc * amp) / 2;
   }
   const double predicted = std::sqrt(floor * floor + leak2);
-  INFO("steady-state rms " << ss << " um, PI alone " << ss_alone << ", noise floor " << floor << ", Q leak "
+  INFO("steady-state rms " << ss << " um, PI alone " << ss_alone << ", noise floor " << floor << " (feedback alone "
+                           << floor_fb << "), Q leak "
                            << std::sqrt(leak2) << ", predicted " << predicted);
   CHECK(ss_alone > 0.5);               // the PI alone leaves the disturbance: ~ 1 um
-  CHECK(ss < 1.25 * predicted);
-  CHECK(ss > 0.8 * floor);             // nothing beats the noise
+  CHECK(std::sqrt(leak2) < floor);     // the design leaves the noise as the limit
+  CHECK(ss < 1.1 * predicted);
+  CHECK(ss > 0.9 * predicted);  // nothing beats the noise
   CHECK(ss < ss_alone / 20);
 }
 
