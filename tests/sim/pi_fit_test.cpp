@@ -102,6 +102,21 @@ TEMPLATE_TEST_CASE("PI fit: exact data give back the weights", "[sim][pi_fit]", 
   }
 }
 
+TEST_CASE("PI fit: output_offset fits a constant beside the non-negative weights", "[sim][pi_fit]") {
+  auto truth = janaideh<double>();
+  truth.output_polynomial = {3.25, 1};  // the loop shifted up by 3.25
+  const auto v = decaying_sine<double>();
+  const auto y = simulate(truth, v);
+  const std::vector<double> th(r_ex.begin(), r_ex.end());
+  const auto fit = made(fit_prandtl_ishlinskii<double, 8>(v, y, std::span<const double>(th), {.output_offset = true}));
+  CHECK(std::abs(fit.params.output_polynomial[0] - 3.25) <= 1e-9);
+  CHECK(fit.params.output_polynomial[1] == 1);
+  for (std::size_t j = 0; j < 7; ++j) CHECK(std::abs(fit.params.weights[j] - p_ex[j]) <= 1e-9);
+  // Without it the constant must be imitated by the weights: a visible error.
+  const auto plain = made(fit_prandtl_ishlinskii<double, 8>(v, y, std::span<const double>(th)));
+  CHECK(plain.rms_error > 0.1);
+}
+
 TEST_CASE("PI fit: noisy data give the weights within the least-squares standard errors", "[sim][pi_fit]") {
   const auto v = decaying_sine<double>();
   auto y = simulate(janaideh<double>(), v);

@@ -12,7 +12,8 @@
 /// Hanson's NNLS (sim/detail/nnls.hpp), on the QR-reduced problem [R z] of [Φ y] — which keeps
 /// the loading curve increasing, hence the model invertible (Al Janaideh 2023, "identification";
 /// Kuhnen 2003 fits the same way). A threshold 0 in the list is the linear term: then no separate
-/// p0 column is added.
+/// p0 column is added. `output_offset` adds a free constant, y ≈ c0 + Φp (a loop whose centre is
+/// not the rest point), eliminated exactly by centring Φ and y before the NNLS.
 ///
 /// Modified PI (`polynomial_degree` d ≥ 2): y ≈ g(Φ p), g(x) = c0 + … + c_d x^d, is bilinear in
 /// (p, c). It is fitted by alternation, each half an exact least-squares problem:
@@ -62,6 +63,7 @@ struct PiFitOptions {
   S input_offset = 0;         ///< b (not fitted): the plays start loaded from 0 to b
   int iterations = 50;        ///< alternations of the modified fit, ≥ 1
   S domain_margin = S(0.1);   ///< the returned domain: the data's x range widened by this fraction per side
+  bool output_offset = false; ///< classical PI only: fit a constant c0 too, g(x) = c0 + x (a loop not centred on 0)
 };
 
 /// A fitted model and how well it reproduces the record.
@@ -180,6 +182,19 @@ template <Scalar S, int MaxOperators>
   }
   Eigen::VectorXd yd(rows);
   for (Index k = 0; k < rows; ++k) yd(k) = double(y[std::size_t(k)]);
+  // A free constant c0 next to p ≥ 0: eliminated by centring Φ and y (the constant's least-squares
+  // value for any p is mean(y) − mean(Φ)p), restored after the fit.
+  const bool offset = options.output_offset && d == 1;
+  Eigen::RowVectorXd phi_mean = Eigen::RowVectorXd::Zero(cols);
+  double y_mean = 0;
+  Eigen::MatrixXd phi_raw;
+  if (offset) {
+    phi_raw = phi;
+    phi_mean = phi.colwise().mean();
+    y_mean = yd.mean();
+    phi.rowwise() -= phi_mean;
+    yd.array() -= y_mean;
+  }
   // A column that never changes is a play that never moves (or an input that is constant).
   const auto column_name = [&](Index c, Message& m) {
     if (!zero_play && c == 0) m << "the linear term";
@@ -227,8 +242,13 @@ template <Scalar S, int MaxOperators>
     return make_error(ErrorCode::not_converged, who, ": NNLS stopped after ", sol.iterations, " iterations");
   Eigen::VectorXd p = sol.x;
   Eigen::VectorXd x = phi * p;
-  std::vector<double> coeffs{0.0, 1.0};
-  double best_rms = detail::rms(yd - x);
+  std::vector<double> coeffs{offset ? y_mean - phi_mean.dot(p) : 0.0, 1.0};
+  if (offset) {
+    phi = phi_raw;
+    yd.array() += y_mean;
+    x = phi * p;
+  }
+  double best_rms = detail::rms(yd - x - Eigen::VectorXd::Constant(rows, coeffs[0]));
   Eigen::VectorXd best_p = p;
   std::vector<double> best_c = coeffs;
   double lo = x.minCoeff(), hi = x.maxCoeff();
