@@ -1,0 +1,31 @@
+# magctl-sim: one closed-loop scenario from a JSON file (docs/scenarios.md).
+if(NOT TARGET magctl::io)
+  message(WARNING "magctl: nlohmann_json not found; magctl-sim is not built")
+  return()
+endif()
+
+add_executable(magctl-sim main.cpp)
+target_link_libraries(magctl-sim PRIVATE magctl::io magctl_warnings)
+install(TARGETS magctl-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
+  # In-process tests: the parser's refusals, the runs against analytic values.
+  add_executable(test_examples_sim scenario_test.cpp sim_app_test.cpp)
+  target_link_libraries(test_examples_sim PRIVATE magctl_catch_main magctl::io magctl_warnings)
+  add_test(NAME test_examples_sim COMMAND test_examples_sim)
+  set_tests_properties(test_examples_sim PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+  # Every shipped scenario runs, as a user runs it, and prints its table.
+  file(GLOB sim_scenarios ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/*.json)
+  foreach(scenario IN LISTS sim_scenarios)
+    get_filename_component(name ${scenario} NAME_WE)
+    add_test(NAME sim_scenario_${name} COMMAND magctl-sim --scenario ${scenario})
+    set_tests_properties(sim_scenario_${name} PROPERTIES TIMEOUT 10 PASS_REGULAR_EXPRESSION "RMS\\[um\\]")
+  endforeach()
+
+  # The program's exit statuses and files: a refused file (2, named key), an unwritable trace
+  # (2, nothing written), a trace with the header and duration * fs rows.
+  add_test(NAME sim_cli
+    COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:magctl-sim> -DSRC=${CMAKE_CURRENT_SOURCE_DIR}
+            -DWORK=${CMAKE_CURRENT_BINARY_DIR}/sim_cli_work -P ${CMAKE_CURRENT_SOURCE_DIR}/sim_cli_test.cmake)
+endif()

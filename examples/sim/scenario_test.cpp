@@ -1,0 +1,175 @@
+// The scenario parser: every malformed file is refused with the JSON pointer of the key and
+// the rule (table-driven), and a minimal file gets the documented defaults.
+#include <catch2/catch.hpp>
+
+#include <string>
+#include <vector>
+
+#include "scenario.hpp"
+
+using namespace magctl::sim_tool;
+
+namespace {
+
+// A valid scenario with one spot to break: "@PLANT@", "@REF@", "@REST@" are replaced.
+std::string scenario_text(const std::string& plant, const std::string& reference, const std::string& rest) {
+  return R"({"duration_s": 0.5, "plant": )" + plant + R"(, "reference": )" + reference + rest + "}";
+}
+const std::string ok_plant = R"({"type": "preset"})";
+const std::string ok_ref = R"({"type": "sine", "amplitude_um": 20, "frequency_hz": 50})";
+
+struct Malformed {
+  std::string what;
+  std::string text;
+  std::string fragment;  // expected in the message
+};
+
+}  // namespace
+
+TEST_CASE("scenario: malformed files are refused with the key named") {
+  const std::vector<Malformed> cases{
+      {"not JSON", "{\"duration_s\": 1,", "not valid JSON"},
+      {"top level not an object", "[1, 2]", "/: must be an object"},
+      {"missing duration", R"({"plant": {"type": "preset"}, "reference": {"type": "sine", "amplitude_um": 1, "frequency_hz": 5}})",
+       "/: missing required key \"duration_s\""},
+      {"missing plant", R"({"duration_s": 1, "reference": {"type": "sine", "amplitude_um": 1, "frequency_hz": 5}})",
+       "missing required key \"plant\""},
+      {"unknown top-level key", scenario_text(ok_plant, ok_ref, R"(, "duraton_s": 2)"),
+       "/duraton_s: unknown key; expected one of name, sample_rate_hz, duration_s"},
+      {"misspelt plant key", scenario_text(R"({"type": "preset", "gian": 1})", ok_ref, ""),
+       "/plant/gian: unknown key; expected one of type, realisation, perturb"},
+      {"unknown plant type", scenario_text(R"({"type": "magic"})", ok_ref, ""),
+       "/plant/type: \"magic\" is not one of preset, transfer_function"},
+      {"plant type not a string", scenario_text(R"({"type": 3})", ok_ref, ""), "/plant/type: must be a string"},
+      {"negative kp", scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "pid", "kp": -1})"),
+       "/controller/kp: must be a finite number ≥ 0"},
+      {"kp as a string", scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "pid", "kp": "0.1"})"),
+       "/controller/kp: must be a finite number ≥ 0, not a string"},
+      {"overflowing number", scenario_text(ok_plant, ok_ref, R"(, "saturation_v": 1e999)"),
+       "not valid JSON ([json.exception.out_of_range.406] number overflow parsing '1e999')"},
+      {"zero duration", R"({"duration_s": 0, "plant": {"type": "preset"}, "reference": {"type": "sine", "amplitude_um": 1, "frequency_hz": 5}})",
+       "/duration_s: must be a finite number > 0"},
+      {"reference above Nyquist", scenario_text(ok_plant, R"({"type": "sine", "amplitude_um": 20, "frequency_hz": 3000})", ""),
+       "/reference/frequency_hz: 3000 Hz is not below the Nyquist frequency 2000 Hz"},
+      {"multisine tone above Nyquist",
+       scenario_text(ok_plant, R"({"type": "multisine", "frequencies_hz": [50, 2500], "amplitudes_um": [1, 1]})", ""),
+       "/reference/frequencies_hz/1: 2500 Hz is not below the Nyquist frequency"},
+      {"multisine length mismatch",
+       scenario_text(ok_plant, R"({"type": "multisine", "frequencies_hz": [50, 60], "amplitudes_um": [1]})", ""),
+       "/reference/amplitudes_um: must hold as many numbers as /reference/frequencies_hz (2)"},
+      {"missing amplitude", scenario_text(ok_plant, R"({"type": "sine", "frequency_hz": 50})", ""),
+       "/reference: missing required key \"amplitude_um\""},
+      {"prbs order out of range", scenario_text(ok_plant, R"({"type": "prbs", "amplitude_um": 1, "order": 40})", ""),
+       "/reference/order: must be an integer in [2, 31] (got 40)"},
+      {"fractional delay", scenario_text(ok_plant, ok_ref, R"(, "delay_samples": 1.5)"),
+       "/delay_samples: must be an integer in [0, 16] (got 1.5)"},
+      {"preview not auto", scenario_text(ok_plant, ok_ref, R"(, "preview_samples": "some")"),
+       "/preview_samples: must be \"auto\" or an integer"},
+      {"noise negative", scenario_text(ok_plant, ok_ref, R"(, "noise": {"std_um": -0.1})"),
+       "/noise/std_um: must be a finite number ≥ 0"},
+      {"noise unknown key", scenario_text(ok_plant, ok_ref, R"(, "noise": {"std": 0.1})"),
+       "/noise/std: unknown key; expected one of std_um, seed"},
+      {"quantisation bits", scenario_text(ok_plant, ok_ref, R"(, "quantisation": {"adc_bits": 40})"),
+       "/quantisation/adc_bits: must be an integer in [2, 24]"},
+      {"quantisation wrong type", scenario_text(ok_plant, ok_ref, R"(, "quantisation": 16)"),
+       "/quantisation: must be an object, not a number"},
+      {"transfer function den[0] = 0", scenario_text(R"({"type": "transfer_function", "num": [1], "den": [0, 1]})", ok_ref, ""),
+       "/plant/den/0: the leading coefficient must not be 0"},
+      {"transfer function num missing", scenario_text(R"({"type": "transfer_function", "den": [1, -0.5]})", ok_ref, ""),
+       "/plant: missing required key \"num\""},
+      {"state space not square", scenario_text(R"({"type": "state_space", "A": [[0.5, 0], [0]], "B": [1, 0], "C": [1, 0]})", ok_ref, ""),
+       "/plant/A/1: must hold 2 numbers (A is square)"},
+      {"state space B size", scenario_text(R"({"type": "state_space", "A": [[0.5]], "B": [1, 0], "C": [1]})", ok_ref, ""),
+       "/plant/B: must hold 1 to 1 numbers (got 2)"},
+      {"perturb unknown parameter", scenario_text(R"({"type": "preset", "perturb": {"k": 0.2}})", ok_ref, ""),
+       "/plant/perturb/k: unknown key; expected one of gain"},
+      {"perturb below -1", scenario_text(R"({"type": "preset", "perturb": {"gain": -1.5}})", ok_ref, ""),
+       "/plant/perturb/gain: a relative change must be > −1"},
+      {"jiles-atherton unknown parameter", scenario_text(R"({"type": "jiles_atherton", "parameters": {"pining": 1}})", ok_ref, ""),
+       "/plant/parameters/pining: unknown key; expected one of saturation_magnetisation"},
+      {"PI thresholds not ascending",
+       scenario_text(R"({"type": "prandtl_ishlinskii", "thresholds": [0, 2, 1], "weights": [1, 1, 1]})", ok_ref, ""),
+       "/plant/thresholds/2: thresholds must be strictly ascending"},
+      {"controller type", scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "lqr"})"),
+       "/controller/type: \"lqr\" is not one of none, pid, smc"},
+      {"smc key on a pid", scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "pid", "lambda": 10})"),
+       "/controller/lambda: unknown key; expected one of type, kp, ki, kd"},
+      {"unstable observer pole", scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "smc", "observer_poles_s": [-5, 3]})"),
+       "/controller/observer_poles_s/1: an observer pole must be < 0"},
+      {"super-twisting without k1", scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "super_twisting", "k2": 1})"),
+       "/controller: missing required key \"k1\""},
+      {"variable gain max < min",
+       scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "variable_gain_smc", "gain_min": 5, "gain_max": 1})"),
+       "/controller/gain_max: must be ≥ gain_min"},
+      {"compensation fit on a linear plant", scenario_text(ok_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true})"),
+       "/compensation/fit: a quasi-static fit needs a hysteretic plant"},
+      {"metrics window too long", scenario_text(ok_plant, ok_ref, R"(, "metrics": [{"last_s": 2}])"),
+       "/metrics/0/last_s: 2 s is longer than duration_s (0.5 s)"},
+      {"metrics window both forms", scenario_text(ok_plant, ok_ref, R"(, "metrics": [{"last_s": 0.1, "from_s": 0}])"),
+       "/metrics/0: give last_s alone"},
+      {"metrics window unknown key", scenario_text(ok_plant, ok_ref, R"(, "metrics": [{"from": 0.1}])"),
+       "/metrics/0: missing required key \"from_s\""},
+      {"metrics empty", scenario_text(ok_plant, ok_ref, R"(, "metrics": [])"), "/metrics: must be a non-empty array"},
+      {"key with a slash is escaped", scenario_text(R"({"type": "preset", "a/b": 1})", ok_ref, ""), "/plant/a~1b: unknown key"},
+  };
+  REQUIRE(cases.size() >= 20);
+  for (const auto& c : cases) {
+    INFO(c.what << "\n" << c.text);
+    const auto s = parse_scenario(c.text, "case.json");
+    REQUIRE_FALSE(s.ok());
+    INFO("message: " << s.error().message);
+    CHECK(s.error().message.find(c.fragment) != std::string::npos);
+    CHECK(s.error().message.rfind("case.json: ", 0) == 0);
+  }
+}
+
+TEST_CASE("scenario: a minimal file gets the documented defaults") {
+  const auto s = parse_scenario(scenario_text(ok_plant, ok_ref, ""));
+  REQUIRE(s.ok());
+  CHECK(s->sample_rate_hz == 4000);
+  CHECK(s->samples == 2000);  // 0.5 s at 4 kHz
+  CHECK(s->plant.type == PlantType::preset);
+  CHECK(s->plant.realisation == PresetRealisation::faithful);
+  CHECK(s->controller.type == ControllerType::none);
+  CHECK(s->controller.feedforward_gain == 1);
+  CHECK(s->noise_std_um == 0);
+  CHECK_FALSE(s->quantisation.has_value());
+  CHECK(s->delay_samples == 0);
+  CHECK(std::isinf(s->saturation_v));
+  CHECK_FALSE(s->preview_samples.has_value());
+  CHECK(s->reference.fundamental_hz == 50);
+  REQUIRE(s->windows.size() == 1);
+  CHECK(s->windows[0].from_s == 0);
+}
+
+TEST_CASE("scenario: every documented key is read") {
+  const auto s = parse_scenario(R"({
+    "name": "all", "sample_rate_hz": 2000, "duration_s": 1,
+    "plant": {"type": "transfer_function", "num": [0.5], "den": [1, -0.5], "dead_time": 2, "perturb": {"gain": 0.2}},
+    "reference": {"type": "two_sine", "a1_um": 2, "f1_hz": 40, "a2_um": 1, "f2_hz": 60, "phase2_rad": 1.0},
+    "noise": {"std_um": 0.02, "seed": 7},
+    "quantisation": {"adc_bits": 12, "dac_bits": 14, "full_scale_v": 5, "sensor_um_per_v": 100},
+    "delay_samples": 1, "saturation_v": 4, "preview_samples": 2,
+    "controller": {"type": "boundary_layer_smc", "lambda": 8, "gain": 9.5, "boundary_layer": 3,
+                   "observer_poles_s": [-5], "model": {"num": [0.5], "den": [1, -0.5]}},
+    "metrics": [{"from_s": 0.1, "to_s": 0.5}, {"last_s": 0.25}]
+  })");
+  REQUIRE(s.ok());
+  CHECK(s->samples == 2000);
+  CHECK(s->plant.tf.dead_time == 2);
+  CHECK(s->plant.perturb.at("gain") == 0.2);
+  CHECK(s->reference.type == ReferenceType::two_sine);
+  CHECK(s->reference.f2_hz == 60);
+  CHECK(s->noise_seed == 7);
+  REQUIRE(s->quantisation.has_value());
+  CHECK(s->quantisation->dac_bits == 14);
+  CHECK(s->quantisation->sensor_um_per_v == 100);
+  CHECK(s->saturation_v == 4);
+  CHECK(s->preview_samples == 2);
+  CHECK(s->controller.gain == 9.5);
+  CHECK(s->controller.boundary_layer == 3.0);
+  CHECK_FALSE(s->controller.model.from_plant);
+  REQUIRE(s->windows.size() == 2);
+  CHECK(s->windows[0].to_s == 0.5);
+  CHECK(s->windows[1].from_s == 0.75);
+}

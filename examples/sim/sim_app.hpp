@@ -1,0 +1,954 @@
+#pragma once
+/// \file examples/sim/sim_app.hpp
+/// magctl-sim as functions, so the program (main.cpp) and its tests run the same code:
+///
+///     int run_sim(args, out, err)                       // the command line
+///     Result<SimResult> simulate(const Scenario&)       // one closed-loop run, in memory
+///
+/// A `Scenario` (scenario.hpp, docs/scenarios.md) is turned into a plant, a reference and a
+/// controller, run by `sim::run_closed_loop`, and measured by `sim::tracking_metrics` over each
+/// metric window. Exit statuses: 0 success, 1 the loop diverged (the metrics up to there are
+/// printed), 2 usage error or a scenario that is refused (the message names the JSON pointer).
+///
+/// Compile time: the plant and the reference are type-erased here (one small virtual `step`
+/// each — fine in a tool, never in include/), so `run_closed_loop` is instantiated once per
+/// controller type, not once per plant × controller pair; the controllers are a `std::variant`
+/// visited once per run.
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <memory>
+#include <numbers>
+#include <optional>
+#include <ostream>
+#include <sstream>
+#include <span>
+#include <string>
+#include <string_view>
+#include <system_error>
+#include <utility>
+#include <variant>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "magctl/control/design.hpp"
+#include "magctl/control/equivalent_control.hpp"
+#include "magctl/control/observer_controller.hpp"
+#include "magctl/control/pid.hpp"
+#include "magctl/control/sliding_mode.hpp"
+#include "magctl/control/super_twisting.hpp"
+#include "magctl/control/switching.hpp"
+#include "magctl/control/variable_gain_smc.hpp"
+#include "magctl/core/error.hpp"
+#include "magctl/model/polynomial.hpp"
+#include "magctl/model/presets/mou2002.hpp"
+#include "magctl/model/realisation.hpp"
+#include "magctl/model/state_space.hpp"
+#include "magctl/observe/luenberger.hpp"
+#include "magctl/observe/pole_placement.hpp"
+#include "magctl/sim/closed_loop.hpp"
+#include "magctl/sim/jiles_atherton.hpp"
+#include "magctl/sim/metrics.hpp"
+#include "magctl/sim/noise.hpp"
+#include "magctl/sim/prandtl_ishlinskii.hpp"
+#include "magctl/sim/quantiser.hpp"
+#include "magctl/sim/reference.hpp"
+#if __has_include("magctl/sim/presets/terfenol.hpp")
+#include "magctl/sim/presets/terfenol.hpp"
+#define MAGCTL_SIM_HAS_TERFENOL 1
+#endif
+
+#include "../firmware/thesis_controller.hpp"
+#include "scenario.hpp"
+
+namespace magctl::sim_tool {
+
+using S = double;
+
+enum ExitStatus : int { exit_ok = 0, exit_diverged = 1, exit_usage = 2 };
+
+// ---------------------------------------------------------------------------------------------
+// Type-erased plant and reference (tool-side only)
+
+/// A plant behind one virtual call; `gain` scales its output (the "gain" perturbation).
+class AnyPlant {
+ public:
+  using scalar_type = S;
+
+  template <class P>
+  static AnyPlant of(P plant, S gain = 1) {
+    AnyPlant a;
+    a.impl_ = std::make_unique<Model<P>>(std::move(plant));
+    a.gain_ = gain;
+    return a;
+  }
+
+  S step(S u) noexcept { return gain_ * impl_->step(u); }
+  [[nodiscard]] S output() const noexcept { return gain_ * impl_->output(); }
+  void reset() noexcept { impl_->reset(); }
+  [[nodiscard]] bool valid() const noexcept { return impl_ != nullptr; }
+
+ private:
+  struct Base {
+    virtual ~Base() = default;
+    virtual S step(S u) noexcept = 0;
+    [[nodiscard]] virtual S output() const noexcept = 0;
+    virtual void reset() noexcept = 0;
+  };
+  template <class P>
+  struct Model final : Base {
+    explicit Model(P p) : plant(std::move(p)) {}
+    S step(S u) noexcept override { return plant.step(u); }
+    [[nodiscard]] S output() const noexcept override { return plant.output(); }
+    void reset() noexcept override { plant.reset(); }
+    P plant;
+  };
+  std::unique_ptr<Base> impl_;
+  S gain_ = 1;
+};
+
+/// A reference behind one virtual call.
+class AnyReference {
+ public:
+  using scalar_type = S;
+
+  template <class R>
+  static AnyReference of(R ref, S offset = 0) {
+    AnyReference a;
+    a.impl_ = std::make_unique<Model<R>>(std::move(ref));
+    a.offset_ = offset;
+    return a;
+  }
+
+  S step() noexcept { return offset_ + impl_->step(); }
+  void reset() noexcept { impl_->reset(); }
+
+ private:
+  struct Base {
+    virtual ~Base() = default;
+    virtual S step() noexcept = 0;
+    virtual void reset() noexcept = 0;
+  };
+  template <class R>
+  struct Model final : Base {
+    explicit Model(R r) : ref(std::move(r)) {}
+    S step() noexcept override { return static_cast<S>(ref.step()); }
+    void reset() noexcept override { ref.reset(); }
+    R ref;
+  };
+  std::unique_ptr<Base> impl_;
+  S offset_ = 0;
+};
+
+/// "controller": {"type": "none"}: u = g r(k + preview), no feedback.
+class OpenLoop {
+ public:
+  using scalar_type = S;
+  explicit OpenLoop(S gain) noexcept : gain_(gain) {}
+  S step(S r, S /*y*/) noexcept { return gain_ * r; }
+  void reset() noexcept {}
+  [[nodiscard]] Fault faults() const noexcept { return Fault::none; }
+
+ private:
+  S gain_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// The controllers the tool can build (one run_closed_loop instantiation each)
+
+inline constexpr int model_capacity = max_model_order;
+using DesignModel = DiscreteStateSpace<S, up_to<model_capacity>>;
+using DesignObserver = LuenbergerObserver<S, up_to<model_capacity>>;
+template <class Law>
+using ObserverSmc = ObserverController<DesignObserver, Law, Sampling::command_first, max_preview_samples>;
+using RelaySmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Sign>>;
+using LayerSmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
+using VariableGainSmc = ObserverSmc<VariableGainSlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
+using SuperTwistingSmc = ObserverSmc<SuperTwistingLaw<S, up_to<model_capacity>>>;
+using AnyController =
+    std::variant<OpenLoop, Pid<S>, RelaySmc, LayerSmc, VariableGainSmc, SuperTwistingSmc, firmware::ThesisController<S>>;
+
+// ---------------------------------------------------------------------------------------------
+// Building the parts from the scenario
+
+namespace detail {
+
+/// `where: message` for a failure of a component's make().
+inline Error at(std::string_view where, const Error& e) {
+  return make_error(e.code, where, ": ", e.message.view());
+}
+
+inline Result<Polynomial<S>> polynomial(std::string_view where, const std::vector<double>& c) {
+  auto p = Polynomial<S>::make(std::span<const S>(c.data(), c.size()));
+  if (!p) return at(where, p.error());
+  return p;
+}
+
+/// The minimal realisation of B/F with its dead time (F normalised to monic).
+inline Result<DesignModel> realise_tf(std::string_view where, const TransferFunctionSpec& tf, S t) {
+  auto b = polynomial(where, tf.num);
+  if (!b) return b.error();
+  auto f = polynomial(where, tf.den);
+  if (!f) return f.error();
+  auto sys = realise_minimal<model_capacity>(*b, *f, tf.dead_time, t);
+  if (!sys) return at(where, sys.error());
+  return sys;
+}
+
+/// The thesis's model as identified: B/F with its 3-sample dead time (minimal: 5 states, D = 0).
+inline DesignModel preset_model(PresetRealisation r) {
+  namespace mou = presets::mou2002;
+  const int nk = r == PresetRealisation::faithful ? mou::transfer_dead_time : 0;
+  return realise_minimal<model_capacity>(mou::transfer_numerator<S>(), mou::transfer_denominator<S>(), nk,
+                                         mou::sample_time_s<S>)
+      .value();
+}
+
+inline Result<DesignModel> state_space_model(const StateSpaceSpec& ss, S t) {
+  const Index n = static_cast<Index>(ss.a.size());
+  Mat<S, up_to<model_capacity>, up_to<model_capacity>> a(n, n);
+  Mat<S, up_to<model_capacity>, 1> b(n, 1);
+  Mat<S, 1, up_to<model_capacity>> c(1, n);
+  Mat<S, 1, 1> d;
+  for (Index i = 0; i < n; ++i) {
+    for (Index j = 0; j < n; ++j) a(i, j) = ss.a[std::size_t(i)][std::size_t(j)];
+    b(i, 0) = ss.b[std::size_t(i)];
+    c(0, i) = ss.c[std::size_t(i)];
+  }
+  d(0, 0) = ss.d;
+  auto sys = DesignModel::make(a, b, c, d, t);
+  if (!sys) return at("/plant", sys.error());
+  return sys;
+}
+
+inline Status require_preset_rate(const Scenario& s, std::string_view what) {
+  namespace mou = presets::mou2002;
+  if (s.sample_rate_hz != mou::sample_rate_hz<S>)
+    return make_error(ErrorCode::invalid_argument, "/sample_rate_hz: ", what, " is identified at ",
+                      mou::sample_rate_hz<S>, " Hz; the scenario runs at ", s.sample_rate_hz, " Hz");
+  return {};
+}
+
+inline S perturb_gain(const PlantSpec& p) {
+  const auto it = p.perturb.find("gain");
+  return it == p.perturb.end() ? S(1) : S(1) + it->second;
+}
+
+#if defined(MAGCTL_SIM_HAS_TERFENOL)
+inline Result<sim::JilesAthertonActuator<S>> jiles_atherton(const PlantSpec& spec, S t) {
+  auto p = sim::terfenol_actuator<S>(t);
+  struct Field {
+    std::string_view name;
+    S sim::JilesAthertonActuator<S>::Params::*member;
+  };
+  using P = typename sim::JilesAthertonActuator<S>::Params;
+  const Field fields[] = {{"saturation_magnetisation", &P::saturation_magnetisation},
+                          {"anhysteretic_shape", &P::anhysteretic_shape},
+                          {"pinning", &P::pinning},
+                          {"reversibility", &P::reversibility},
+                          {"coupling", &P::coupling},
+                          {"saturation_magnetostriction", &P::saturation_magnetostriction},
+                          {"bias_field", &P::bias_field},
+                          {"field_per_volt", &P::field_per_volt},
+                          {"coil_time_constant", &P::coil_time_constant},
+                          {"rod_length", &P::rod_length},
+                          {"natural_frequency_hz", &P::natural_frequency_hz},
+                          {"damping_ratio", &P::damping_ratio}};
+  for (const auto& f : fields) {
+    const std::string name(f.name);
+    if (const auto it = spec.overrides.find(name); it != spec.overrides.end()) p.*f.member = it->second;
+    if (const auto it = spec.perturb.find(name); it != spec.perturb.end()) p.*f.member *= S(1) + it->second;
+  }
+  if (spec.substeps > 0) p.substeps = spec.substeps;
+  auto plant = sim::JilesAthertonActuator<S>::make(p);
+  if (!plant) return at("/plant", plant.error());
+  return plant;
+}
+#endif
+
+}  // namespace detail
+
+/// The plant of the scenario, and the linear model an observer-based controller is designed on
+/// when the scenario gives none ("model": "plant" or absent).
+struct BuiltPlant {
+  AnyPlant plant;
+  std::optional<DesignModel> model;
+};
+
+[[nodiscard]] inline Result<BuiltPlant> build_plant(const Scenario& s) {
+  const S t = S(1) / s.sample_rate_hz;
+  const PlantSpec& spec = s.plant;
+  const S gain = detail::perturb_gain(spec);
+  BuiltPlant out;
+  switch (spec.type) {
+    case PlantType::preset: {
+      MAGCTL_TRY(detail::require_preset_rate(s, "the preset plant"));
+      out.model = detail::preset_model(spec.realisation);
+      out.plant = AnyPlant::of(DiscretePlant<S, up_to<model_capacity>>::make(*out.model).value(), gain);
+      return out;
+    }
+    case PlantType::transfer_function: {
+      auto sys = detail::realise_tf("/plant", spec.tf, t);
+      if (!sys) return sys.error();
+      auto plant = DiscretePlant<S, up_to<model_capacity>>::make(*sys);
+      if (!plant) return detail::at("/plant", plant.error());
+      out.model = *sys;
+      out.plant = AnyPlant::of(std::move(*plant), gain);
+      return out;
+    }
+    case PlantType::state_space: {
+      auto sys = detail::state_space_model(spec.ss, t);
+      if (!sys) return sys.error();
+      auto plant = DiscretePlant<S, up_to<model_capacity>>::make(*sys);
+      if (!plant) return detail::at("/plant", plant.error());
+      out.model = *sys;
+      out.plant = AnyPlant::of(std::move(*plant), gain);
+      return out;
+    }
+    case PlantType::jiles_atherton: {
+#if defined(MAGCTL_SIM_HAS_TERFENOL)
+      auto plant = detail::jiles_atherton(spec, t);
+      if (!plant) return plant.error();
+      out.plant = AnyPlant::of(std::move(*plant), gain);
+      if (s.sample_rate_hz == presets::mou2002::sample_rate_hz<S>) out.model = detail::preset_model(PresetRealisation::faithful);
+      return out;
+#else
+      return make_error(ErrorCode::invalid_argument, "/plant/type: jiles_atherton is not built into this magctl-sim");
+#endif
+    }
+    case PlantType::prandtl_ishlinskii: {
+      sim::PiActuatorParams<S, max_pi_operators> p;
+      p.hysteresis.operators = static_cast<int>(spec.thresholds.size());
+      for (std::size_t j = 0; j < spec.thresholds.size(); ++j) {
+        p.hysteresis.thresholds[j] = spec.thresholds[j];
+        p.hysteresis.weights[j] = spec.weights[j];
+      }
+      p.hysteresis.linear_weight = spec.linear_weight;
+      if (!spec.polynomial.empty()) {
+        p.hysteresis.output_polynomial = {};
+        for (std::size_t i = 0; i < spec.polynomial.size(); ++i) p.hysteresis.output_polynomial[i] = spec.polynomial[i];
+      }
+      p.hysteresis.input_offset = spec.input_offset;
+      p.sample_time = t;
+      p.natural_frequency_hz = spec.natural_frequency_hz;
+      p.damping = spec.damping;
+      p.time_constant = spec.time_constant_s;
+      auto plant = sim::PiActuator<S, max_pi_operators>::make(p);
+      if (!plant) return detail::at("/plant", plant.error());
+      out.plant = AnyPlant::of(std::move(*plant), gain);
+      return out;
+    }
+  }
+  return make_error(ErrorCode::invalid_argument, "/plant/type: unknown");
+}
+
+[[nodiscard]] inline Result<AnyReference> build_reference(const Scenario& s) {
+  const S t = S(1) / s.sample_rate_hz;
+  const ReferenceSpec& r = s.reference;
+  const auto wrap = [](auto made, S offset) -> Result<AnyReference> {
+    if (!made) return detail::at("/reference", made.error());
+    return AnyReference::of(std::move(*made), offset);
+  };
+  switch (r.type) {
+    case ReferenceType::sine:
+      return wrap(sim::Sine<S>::make({.amplitude = r.amplitude_um, .frequency_hz = r.frequency_hz, .sample_time = t,
+                                      .phase_rad = r.phase_rad, .offset = r.offset_um}),
+                  0);
+    case ReferenceType::two_sine:
+      return wrap(sim::TwoSine<S>::make({.a1 = r.amplitude_um, .f1 = r.frequency_hz, .a2 = r.a2_um, .f2 = r.f2_hz,
+                                         .phase2_rad = r.phase2_rad, .sample_time = t, .offset = r.offset_um}),
+                  0);
+    case ReferenceType::square:
+      return wrap(sim::Square<S>::make({.amplitude = r.amplitude_um, .frequency_hz = r.frequency_hz, .sample_time = t,
+                                        .phase_rad = r.phase_rad, .offset = r.offset_um}),
+                  0);
+    case ReferenceType::triangle:
+      return wrap(sim::Triangle<S>::make({.amplitude = r.amplitude_um, .frequency_hz = r.frequency_hz,
+                                          .sample_time = t, .phase_rad = r.phase_rad, .offset = r.offset_um}),
+                  0);
+    case ReferenceType::chirp:
+      return wrap(sim::Chirp<S>::make({.amplitude = r.amplitude_um, .f0_hz = r.f0_hz, .f1_hz = r.f1_hz,
+                                       .duration_s = r.sweep_s > 0 ? r.sweep_s : s.duration_s, .sample_time = t,
+                                       .offset = r.offset_um}),
+                  0);
+    case ReferenceType::prbs:
+      return wrap(sim::Prbs<S>::make({.amplitude = r.amplitude_um, .order = r.order, .hold_samples = r.hold_samples,
+                                      .seed = r.seed, .sample_time = t, .offset = r.offset_um}),
+                  0);
+    case ReferenceType::multisine:
+      return wrap(sim::Multisine<S, 16>::make({.amplitudes = std::span<const S>(r.amplitudes_um),
+                                               .frequencies_hz = std::span<const S>(r.frequencies_hz),
+                                               .phases_rad = std::span<const S>(r.phases_rad),
+                                               .sample_time = t,
+                                               .offset = r.offset_um}),
+                  0);
+  }
+  return make_error(ErrorCode::invalid_argument, "/reference/type: unknown");
+}
+
+namespace detail {
+
+/// The observer of an observer-based controller: predictor form, the given s-plane poles mapped
+/// by z = e^{sT}; states beyond the list get z = 0 (deadbeat: the dead-time states of a model
+/// with nk > 0 are known exactly after nk samples).
+inline Result<DesignObserver> build_observer(const DesignModel& model, const ControllerSpec& c) {
+  const Index n = model.order();
+  const S t = model.sample_time();
+  std::vector<std::complex<S>> poles;
+  for (Index i = 0; i < n; ++i) {
+    const auto j = std::size_t(i);
+    poles.emplace_back(j < c.observer_poles_s.size() ? std::exp(c.observer_poles_s[j] * t) : 0.0, 0.0);
+  }
+  auto gain = place_observer_poles<S, up_to<model_capacity>>(model, std::span<const std::complex<S>>(poles));
+  if (!gain) return at("/controller/observer_poles_s", gain.error());
+  auto obs = DesignObserver::make(model, *gain);
+  if (!obs) return at("/controller", obs.error());
+  return obs;
+}
+
+inline SlidingSurfaceParams<S> surface(const ControllerSpec& c, S t) {
+  SlidingSurfaceParams<S> p;
+  p.lambda = c.lambda;
+  p.sample_time = t;
+  return p;
+}
+
+/// φ: as given, or twice the critical layer φ* of the model (docs/control.md).
+inline Result<S> layer_width(const DesignModel& model, const ControllerSpec& c, S t, S gain) {
+  if (c.boundary_layer) return *c.boundary_layer;
+  auto eq = EquivalentControl<S, up_to<model_capacity>>::make(model);
+  if (!eq) return at("/controller/model", eq.error());
+  auto phi = critical_boundary_layer<2>(surface(c, t), eq->horizon(), eq->input_gain(), gain);
+  if (!phi) return at("/controller/boundary_layer", phi.error());
+  return S(2) * *phi;
+}
+
+template <class Law, class P>
+Result<AnyController> observer_smc(const DesignModel& model, const ControllerSpec& c, const P& params, Limits<S> limits) {
+  auto obs = build_observer(model, c);
+  if (!obs) return obs.error();
+  auto law = Law::make(model, params);
+  if (!law) return at("/controller", law.error());
+  auto ctl = make_observer_controller<Sampling::command_first, max_preview_samples>(*obs, *law, limits);
+  if (!ctl) return at("/controller", ctl.error());
+  return AnyController(std::in_place_type<typename std::decay_t<decltype(*ctl)>>, std::move(*ctl));
+}
+
+}  // namespace detail
+
+/// The controller and the preview it needs: h, the design model's relative degree (0 for the
+/// controllers without a model), and whether it was designed on a model at all.
+struct BuiltController {
+  AnyController controller{OpenLoop(1)};
+  int horizon = 0;
+  bool model_based = false;
+};
+
+[[nodiscard]] inline Result<BuiltController> build_controller(const Scenario& s, const std::optional<DesignModel>& plant_model) {
+  const S t = S(1) / s.sample_rate_hz;
+  const ControllerSpec& c = s.controller;
+  const Limits<S> limits{-s.saturation_v, s.saturation_v};
+  BuiltController out;
+  const auto design_model = [&]() -> Result<DesignModel> {
+    if (!c.model.from_plant) return detail::realise_tf("/controller/model", c.model.tf, t);
+    if (!plant_model)
+      return make_error(ErrorCode::invalid_argument,
+                        "/controller/model: the plant has no linear model at this sample rate; give one {num, den, dead_time}");
+    return *plant_model;
+  };
+  switch (c.type) {
+    case ControllerType::none:
+      out.controller = OpenLoop(c.feedforward_gain);
+      return out;
+    case ControllerType::pid: {
+      PidParams<S> p;
+      p.kp = c.kp;
+      p.ki = c.ki;
+      p.kd = c.kd;
+      p.sample_time = t;
+      p.filter_tf = c.filter_tf;
+      p.b = c.setpoint_weight_b;
+      p.c = c.setpoint_weight_c;
+      p.limits = limits;
+      auto pid = Pid<S>::make(p);
+      if (!pid) return detail::at("/controller", pid.error());
+      out.controller = std::move(*pid);
+      return out;
+    }
+    case ControllerType::thesis: {
+      MAGCTL_TRY(detail::require_preset_rate(s, "the thesis controller"));
+      auto ctl = firmware::make_thesis_controller<S>();
+      if (!ctl) return detail::at("/controller", ctl.error());
+      out.controller = std::move(*ctl);
+      out.horizon = 0;
+      out.model_based = true;
+      return out;
+    }
+    default: break;
+  }
+  auto model = design_model();
+  if (!model) return model.error();
+  auto eq = EquivalentControl<S, up_to<model_capacity>>::make(*model);
+  if (!eq) return detail::at("/controller/model", eq.error());
+  out.horizon = eq->horizon();
+  out.model_based = true;
+  Result<AnyController> made = make_error(ErrorCode::invalid_argument, "/controller/type: unknown");
+  switch (c.type) {
+    case ControllerType::smc: {
+      SlidingModeParams<S> p{.surface = detail::surface(c, t), .switching = {.gain = c.gain, .boundary_layer = 1}};
+      made = detail::observer_smc<SlidingModeLaw<S, up_to<model_capacity>, Sign>>(*model, c, p, limits);
+      break;
+    }
+    case ControllerType::boundary_layer_smc: {
+      auto phi = detail::layer_width(*model, c, t, c.gain);
+      if (!phi) return phi.error();
+      SlidingModeParams<S> p{.surface = detail::surface(c, t), .switching = {.gain = c.gain, .boundary_layer = *phi}};
+      made = detail::observer_smc<SlidingModeLaw<S, up_to<model_capacity>, Saturation>>(*model, c, p, limits);
+      break;
+    }
+    case ControllerType::variable_gain_smc: {
+      auto phi = detail::layer_width(*model, c, t, c.gain_max);
+      if (!phi) return phi.error();
+      VariableGainSmcParams<S> p;
+      p.surface = detail::surface(c, t);
+      p.switching.a = c.a;
+      p.switching.gain_min = c.gain_min;
+      p.switching.gain_max = c.gain_max;
+      p.switching.boundary_layer = *phi;
+      p.switching.sample_time = t;
+      made = detail::observer_smc<VariableGainSlidingModeLaw<S, up_to<model_capacity>, Saturation>>(*model, c, p, limits);
+      break;
+    }
+    case ControllerType::super_twisting: {
+      SuperTwistingLawParams<S> p;
+      p.surface = detail::surface(c, t);
+      p.switching.k1 = c.k1;
+      p.switching.k2 = c.k2;
+      p.switching.integrator_limit = c.integrator_limit;
+      p.switching.sample_time = t;
+      made = detail::observer_smc<SuperTwistingLaw<S, up_to<model_capacity>>>(*model, c, p, limits);
+      break;
+    }
+    default: break;
+  }
+  if (!made) return made.error();
+  out.controller = std::move(*made);
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// One run
+
+struct WindowMetrics {
+  WindowSpec window;
+  sim::TrackingMetrics<S> metrics;
+};
+
+struct SimResult {
+  std::vector<S> t, r, y_measured, y_true, u;
+  std::vector<Fault> faults;
+  sim::LoopSummary<S> summary;
+  int preview = 0;
+  S amplitude = 0;  ///< the reference's amplitude the percentages are of
+  std::vector<WindowMetrics> windows;
+};
+
+/// The amplitude the percentages are of: A of a sine, square, triangle, chirp or PRBS, a1 + a2
+/// of the two sines, Σ aᵢ of a multisine (the largest |r − offset| each can reach).
+[[nodiscard]] inline S reference_amplitude(const ReferenceSpec& r) {
+  switch (r.type) {
+    case ReferenceType::two_sine: return r.amplitude_um + r.a2_um;
+    case ReferenceType::multisine: {
+      S sum = 0;
+      for (double a : r.amplitudes_um) sum += a;
+      return sum;
+    }
+    default: return r.amplitude_um;
+  }
+}
+
+/// "preview_samples": "auto" — the lag from a command to the true output that the design model
+/// does not hold: h + delay_samples, plus one tick for a linear plant (the runner reads its
+/// C x(k) + D u(k) as y_true(k + 1), sim/closed_loop.hpp). 0 for a controller without a model.
+[[nodiscard]] inline int auto_preview(const Scenario& s, const BuiltController& c) {
+  if (!c.model_based) return 0;
+  const bool linear = s.plant.type == PlantType::preset || s.plant.type == PlantType::transfer_function ||
+                      s.plant.type == PlantType::state_space;
+  return std::min(max_preview_samples, c.horizon + s.delay_samples + (linear ? 1 : 0));
+}
+
+[[nodiscard]] inline Result<sim::LoopOptions<S>> loop_options(const Scenario& s, int preview) {
+  sim::LoopOptions<S> o;
+  o.sample_time = S(1) / s.sample_rate_hz;
+  o.samples = s.samples;
+  o.preview = preview;
+  o.delay = s.delay_samples;
+  o.noise_std = s.noise_std_um;
+  o.seed = s.noise_seed;
+  o.u_limit = s.saturation_v;
+  if (s.quantisation) {
+    const QuantisationSpec& q = *s.quantisation;
+    auto adc = sim::Quantiser<S>::make({.bits = q.adc_bits, .full_scale_v = q.full_scale_v, .units_per_volt = q.sensor_um_per_v});
+    if (!adc) return detail::at("/quantisation", adc.error());
+    auto dac = sim::Quantiser<S>::make({.bits = q.dac_bits, .full_scale_v = q.full_scale_v, .units_per_volt = 1});
+    if (!dac) return detail::at("/quantisation", dac.error());
+    o.adc = *adc;
+    o.dac = *dac;
+  }
+  return o;
+}
+
+/// Builds and runs the scenario and measures every window (errors name the JSON pointer).
+[[nodiscard]] inline Result<SimResult> simulate(const Scenario& s) {
+  if (s.compensation.type != CompensationType::none)
+    return make_error(ErrorCode::invalid_argument,
+                      "/compensation/type: inverse_pi is parsed but not built into this magctl-sim yet");
+  auto plant = build_plant(s);
+  if (!plant) return plant.error();
+  auto ref = build_reference(s);
+  if (!ref) return ref.error();
+  auto ctl = build_controller(s, plant->model);
+  if (!ctl) return ctl.error();
+  auto options = loop_options(s, s.preview_samples.value_or(auto_preview(s, *ctl)));
+  if (!options) return options.error();
+
+  SimResult res;
+  res.preview = options->preview;
+  const std::size_t n = static_cast<std::size_t>(s.samples);
+  res.t.resize(n);
+  res.r.resize(n);
+  res.y_measured.resize(n);
+  res.y_true.resize(n);
+  res.u.resize(n);
+  res.faults.resize(n);
+  sim::Recorder<S> rec{res.t, res.r, res.y_measured, res.y_true, res.u, res.faults};
+  auto summary = std::visit(
+      [&](auto& c) { return sim::run_closed_loop(plant->plant, c, *ref, *options, rec); }, ctl->controller);
+  if (!summary) return summary.error();
+  res.summary = *summary;
+  const std::size_t ran = static_cast<std::size_t>(summary->samples_run);
+  for (auto* v : {&res.t, &res.r, &res.y_measured, &res.y_true, &res.u}) v->resize(ran);
+  res.faults.resize(ran);
+
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  for (const WindowSpec& w : s.windows) {
+    // A run that diverged before a window opened has nothing to measure there: NaN, not an error.
+    if (double(ran) <= w.from_s * s.sample_rate_hz) {
+      res.windows.push_back({w, sim::TrackingMetrics<S>{0, nan, nan, nan, nan, nan, nan, nan, nan, nan}});
+      continue;
+    }
+    sim::MetricOptions<S> mo;
+    mo.amplitude = reference_amplitude(s.reference);
+    mo.window = sim::Window<S>{w.from_s, w.to_s};
+    mo.fundamental_hz = s.reference.fundamental_hz;
+    mo.u_limit = s.saturation_v;
+    // A clamped command rounds to the D/A code below the limit: within one LSB counts.
+    if (options->dac) mo.saturation_tolerance = options->dac->lsb();
+    auto m = sim::tracking_metrics<S>(res.r, res.y_true, res.u, options->sample_time, mo);
+    if (!m) return detail::at("/metrics", m.error());
+    res.windows.push_back({w, *m});
+  }
+  return res;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Output
+
+namespace detail {
+
+inline std::string fmt(double v, int prec = 4) {
+  if (!std::isfinite(v)) return v != v ? "nan" : (v > 0 ? "inf" : "-inf");
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", prec, v);
+  return buf;
+}
+
+}  // namespace detail
+
+/// The metrics table: one row per window.
+inline void print_table(const Scenario& s, const SimResult& r, std::ostream& out) {
+  out << "scenario " << (s.name.empty() ? "(unnamed)" : s.name) << ": plant " << to_string(s.plant.type)
+      << ", controller " << to_string(s.controller.type) << ", " << r.summary.samples_run << " samples at "
+      << detail::fmt(s.sample_rate_hz) << " Hz, preview " << r.preview << ", delay " << s.delay_samples << "\n";
+  if (r.summary.diverged)
+    out << "DIVERGED after " << r.summary.samples_run << " samples (t = "
+        << detail::fmt(double(r.summary.samples_run) / s.sample_rate_hz) << " s)\n";
+  char line[512];
+  std::snprintf(line, sizeof line, "%-22s %9s %9s %8s %8s %9s %8s %10s %8s %9s\n", "window", "RMS[um]", "max[um]",
+                "RMS[%]", "max[%]", "u_RMS[V]", "sat[%]", "TV(u)[V]", "gain", "phase[deg]");
+  out << line;
+  for (const auto& w : r.windows) {
+    const auto& m = w.metrics;
+    std::snprintf(line, sizeof line, "%-22s %9s %9s %8s %8s %9s %8s %10s %8s %9s\n", w.window.label.c_str(),
+                  detail::fmt(m.rms_error).c_str(), detail::fmt(m.max_error).c_str(), detail::fmt(m.rms_percent).c_str(),
+                  detail::fmt(m.max_percent).c_str(), detail::fmt(m.control_rms).c_str(),
+                  detail::fmt(m.saturated_percent).c_str(), detail::fmt(m.control_total_variation).c_str(),
+                  detail::fmt(m.gain).c_str(), detail::fmt(m.phase_rad * 180 / std::numbers::pi).c_str());
+    out << line;
+  }
+}
+
+/// The same numbers as one JSON object (full precision).
+inline nlohmann::json to_json(const Scenario& s, const SimResult& r) {
+  nlohmann::json j;
+  j["scenario"] = s.name;
+  j["plant"] = std::string(to_string(s.plant.type));
+  j["controller"] = std::string(to_string(s.controller.type));
+  j["samples"] = r.summary.samples_run;
+  j["sample_rate_hz"] = s.sample_rate_hz;
+  j["preview_samples"] = r.preview;
+  j["delay_samples"] = s.delay_samples;
+  j["diverged"] = r.summary.diverged;
+  j["saturated_samples"] = r.summary.saturated;
+  j["faulted_samples"] = r.summary.faulted;
+  const auto num = [](double v) -> nlohmann::json { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  nlohmann::json ws = nlohmann::json::array();
+  for (const auto& w : r.windows) {
+    const auto& m = w.metrics;
+    nlohmann::json o;
+    o["window"] = w.window.label;
+    o["from_s"] = w.window.from_s;
+    o["to_s"] = num(std::min(w.window.to_s, s.duration_s));
+    o["samples"] = m.samples;
+    o["rms_error_um"] = num(m.rms_error);
+    o["max_error_um"] = num(m.max_error);
+    o["rms_percent"] = num(m.rms_percent);
+    o["max_percent"] = num(m.max_percent);
+    o["control_rms_v"] = num(m.control_rms);
+    o["saturated_percent"] = num(m.saturated_percent);
+    o["control_total_variation_v"] = num(m.control_total_variation);
+    o["gain"] = num(m.gain);
+    o["phase_deg"] = num(m.phase_rad * 180 / std::numbers::pi);
+    ws.push_back(std::move(o));
+  }
+  j["windows"] = std::move(ws);
+  return j;
+}
+
+/// A file written whole or not at all: the text goes to `path.tmp` through a buffered stream and
+/// is renamed over `path` by `commit` (the destructor removes an uncommitted temporary).
+class AtomicFile {
+ public:
+  static Result<std::unique_ptr<AtomicFile>> open(const std::string& path, std::string_view flag) {
+    auto f = std::unique_ptr<AtomicFile>(new AtomicFile(path));
+    f->buffer_.resize(std::size_t(1) << 16);  // one write(2) per 64 KiB of CSV
+    f->out_.rdbuf()->pubsetbuf(f->buffer_.data(), std::streamsize(f->buffer_.size()));
+    f->out_.open(f->tmp_, std::ios::out | std::ios::trunc | std::ios::binary);
+    if (!f->out_) return make_error(ErrorCode::io_error, flag, " ", path, ": cannot be written");
+    return f;
+  }
+  ~AtomicFile() {
+    if (!committed_) {
+      out_.close();
+      std::error_code ec;
+      std::filesystem::remove(tmp_, ec);
+    }
+  }
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  std::ostream& stream() noexcept { return out_; }
+  [[nodiscard]] const std::string& temp_path() const noexcept { return tmp_; }
+  Status commit(std::string_view flag) {
+    out_.flush();
+    const bool ok = bool(out_);
+    out_.close();
+    if (!ok) return make_error(ErrorCode::io_error, flag, " ", path_, ": write failed");
+    std::error_code ec;
+    std::filesystem::rename(tmp_, path_, ec);
+    if (ec) return make_error(ErrorCode::io_error, flag, " ", path_, ": ", ec.message());
+    committed_ = true;
+    return {};
+  }
+
+ private:
+  explicit AtomicFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {}
+  std::string path_, tmp_;
+  std::vector<char> buffer_;
+  std::ofstream out_;
+  bool committed_ = false;
+};
+
+/// The trace: header t,r,y_measured,y_true,u,faults and one row per sample.
+inline void write_trace(const SimResult& r, std::ostream& out) {
+  out << "t,r,y_measured,y_true,u,faults\n";
+  char line[256];
+  for (std::size_t k = 0; k < r.t.size(); ++k) {
+    const int n = std::snprintf(line, sizeof line, "%.9g,%.9g,%.9g,%.9g,%.9g,%u\n", r.t[k], r.r[k], r.y_measured[k],
+                                r.y_true[k], r.u[k], unsigned(r.faults[k]));
+    out.write(line, n);
+  }
+}
+
+/// The gnuplot script of --plot: reference and true displacement above, the error below.
+inline std::string plot_script(const std::string& data, const std::string& png, const std::string& title) {
+  std::ostringstream g;
+  g << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,700 } "
+       "else { set terminal png size 1000,700 }\n"
+    << "set output '" << png << "'\n"
+    << "set datafile separator ','\n"
+    << "set multiplot layout 2,1 title '" << title << "'\n"
+    << "set ylabel 'displacement [um]'\nset grid\n"
+    << "plot '" << data << "' every ::1 using 1:2 with lines title 'reference r', '" << data
+    << "' every ::1 using 1:4 with lines title 'true displacement y'\n"
+    << "set xlabel 't [s]'\nset ylabel 'error r - y [um]'\n"
+    << "plot '" << data << "' every ::1 using 1:($2-$4) with lines title 'tracking error'\n"
+    << "unset multiplot\n";
+  return g.str();
+}
+
+inline bool has_gnuplot() { return std::system("command -v gnuplot >/dev/null 2>&1") == 0; }
+
+// ---------------------------------------------------------------------------------------------
+// Command line
+
+struct SimOptions {
+  std::string scenario, trace, plot;
+  bool json = false, progress = false, help = false;
+};
+
+inline constexpr std::string_view sim_usage =
+    "usage: magctl-sim --scenario FILE.json [--trace out.csv] [--plot out.png] [--json] [--progress]\n"
+    "  --scenario FILE  the scenario (docs/scenarios.md is the schema)\n"
+    "  --trace FILE     write t, r, y_measured, y_true, u, faults per sample as CSV\n"
+    "  --plot FILE      draw reference vs true displacement and the error (PNG, needs gnuplot)\n"
+    "  --json           print the metrics as one JSON object instead of the table\n"
+    "  --progress       report the steps on stderr\n"
+    "exit status: 0 success, 1 the loop diverged, 2 usage error or refused scenario\n";
+
+[[nodiscard]] inline Result<SimOptions> parse_sim_args(std::span<const std::string_view> args) {
+  SimOptions o;
+  std::vector<std::string_view> seen;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    std::string_view flag = args[i];
+    if (flag == "-h" || flag == "--help") {
+      o.help = true;
+      return o;
+    }
+    std::optional<std::string_view> inline_value;
+    if (const auto eq = flag.find('='); flag.substr(0, 2) == "--" && eq != std::string_view::npos) {
+      inline_value = flag.substr(eq + 1);
+      flag = flag.substr(0, eq);
+    }
+    const bool is_switch = flag == "--json" || flag == "--progress";
+    const bool takes_value = flag == "--scenario" || flag == "--trace" || flag == "--plot";
+    if (!is_switch && !takes_value)
+      return make_error(ErrorCode::invalid_argument, "unknown argument '", std::string(flag).substr(0, 40), "'");
+    if (std::find(seen.begin(), seen.end(), flag) != seen.end())
+      return make_error(ErrorCode::invalid_argument, flag, " given twice");
+    seen.push_back(flag);
+    if (is_switch) {
+      if (inline_value) return make_error(ErrorCode::invalid_argument, flag, " takes no value");
+      (flag == "--json" ? o.json : o.progress) = true;
+      continue;
+    }
+    std::string_view value;
+    if (inline_value) {
+      value = *inline_value;
+    } else {
+      if (i + 1 >= args.size()) return make_error(ErrorCode::invalid_argument, flag, " needs a file name");
+      value = args[++i];
+    }
+    if (value.empty()) return make_error(ErrorCode::invalid_argument, flag, " needs a file name");
+    (flag == "--scenario" ? o.scenario : flag == "--trace" ? o.trace : o.plot) = std::string(value);
+  }
+  if (o.scenario.empty()) return make_error(ErrorCode::invalid_argument, "--scenario FILE.json is required");
+  return o;
+}
+
+inline Result<std::string> read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return make_error(ErrorCode::io_error, path, ": cannot be read");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) return make_error(ErrorCode::io_error, path, ": read failed");
+  return ss.str();
+}
+
+/// magctl-sim: `args` without the program name; returns the exit status.
+inline int run_sim(std::span<const std::string_view> args, std::ostream& out, std::ostream& err) {
+  auto opts = parse_sim_args(args);
+  if (!opts) {
+    err << "magctl-sim: " << opts.error().message.view() << "\n" << sim_usage;
+    return exit_usage;
+  }
+  if (opts->help) {
+    out << sim_usage;
+    return exit_ok;
+  }
+  const auto fail = [&](const auto& e) {
+    if constexpr (std::is_same_v<std::decay_t<decltype(e.message)>, std::string>) {
+      err << "magctl-sim: " << e.message << "\n";
+    } else {
+      err << "magctl-sim: " << e.message.view() << "\n";
+    }
+    return exit_usage;
+  };
+  auto text = read_text(opts->scenario);
+  if (!text) return fail(text.error());
+  auto scenario = parse_scenario(*text, opts->scenario);
+  if (!scenario) return fail(scenario.error());
+  if (opts->plot.find('\'') != std::string::npos)
+    return fail(make_error(ErrorCode::invalid_argument, "--plot: a file name with a quote (') is not supported"));
+  if (!opts->plot.empty() && !has_gnuplot())
+    return fail(make_error(ErrorCode::invalid_argument, "--plot ", opts->plot,
+                           ": gnuplot is not installed (apt-get install gnuplot-nox); run without --plot"));
+  // Open the outputs before running, so that an unwritable path is refused at once.
+  std::unique_ptr<AtomicFile> trace, plot_data;
+  if (!opts->trace.empty()) {
+    auto f = AtomicFile::open(opts->trace, "--trace");
+    if (!f) return fail(f.error());
+    trace = std::move(*f);
+  }
+  if (!opts->plot.empty()) {
+    auto f = AtomicFile::open(opts->plot, "--plot");
+    if (!f) return fail(f.error());
+    plot_data = std::move(*f);
+  }
+  if (opts->progress) err << "magctl-sim: running " << scenario->samples << " samples\n";
+  auto result = simulate(*scenario);
+  if (!result) return fail(ToolError{opts->scenario + ": " + std::string(result.error().message.view())});
+  if (opts->progress) err << "magctl-sim: " << result->summary.samples_run << " samples run\n";
+
+  if (trace) {
+    write_trace(*result, trace->stream());
+    if (auto st = trace->commit("--trace"); !st) return fail(st.error());
+  }
+  if (plot_data) {
+    // gnuplot reads the trace from a temporary file and writes the PNG to plot's temporary.
+    const std::string data = plot_data->temp_path() + ".csv";
+    {
+      std::ofstream d(data, std::ios::binary);
+      write_trace(*result, d);
+    }
+    const std::string script_path = plot_data->temp_path() + ".gp";
+    {
+      std::ofstream g(script_path, std::ios::binary);
+      g << plot_script(data, plot_data->temp_path(),
+                       (scenario->name.empty() ? std::string("magctl-sim") : scenario->name) + ": " +
+                           std::string(to_string(scenario->controller.type)));
+    }
+    plot_data->stream().flush();
+    const int rc = std::system(("gnuplot '" + script_path + "' 2>/dev/null").c_str());
+    std::error_code ec;
+    std::filesystem::remove(data, ec);
+    std::filesystem::remove(script_path, ec);
+    if (rc != 0) return fail(make_error(ErrorCode::io_error, "--plot ", opts->plot, ": gnuplot failed"));
+    if (auto st = plot_data->commit("--plot"); !st) return fail(st.error());
+  }
+  if (opts->json) {
+    out << to_json(*scenario, *result).dump(2) << "\n";
+  } else {
+    print_table(*scenario, *result, out);
+  }
+  return result->summary.diverged ? exit_diverged : exit_ok;
+}
+
+}  // namespace magctl::sim_tool

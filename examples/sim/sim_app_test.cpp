@@ -1,0 +1,253 @@
+// magctl-sim against independent computations: the open-loop error of a linear plant from its
+// frequency response, the gain perturbation, the trace's shape, --json against the table, and
+// the refusals of the command line (exit 2, nothing written).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <complex>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sim_app.hpp"
+
+using namespace magctl::sim_tool;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path work = "sim_test_work";
+
+std::string write_file(const std::string& name, const std::string& text) {
+  fs::create_directories(work);
+  const fs::path p = work / name;
+  std::ofstream(p) << text;
+  return p.string();
+}
+
+int run(std::vector<std::string> args, std::string& out, std::string& err) {
+  std::vector<std::string_view> views(args.begin(), args.end());
+  std::ostringstream o, e;
+  const int rc = run_sim(views, o, e);
+  out = o.str();
+  err = e.str();
+  return rc;
+}
+
+/// y = B/F u(t − nk) with B = [b0], F = [1, −a]: a first-order plant, as scenario text.
+std::string first_order(double b0, double a, int nk, const std::string& perturb = "") {
+  std::ostringstream s;
+  s << R"({"type": "transfer_function", "num": [)" << b0 << R"(], "den": [1, )" << -a << R"(], "dead_time": )" << nk
+    << perturb << "}";
+  return s.str();
+}
+
+std::string open_loop_scenario(const std::string& plant, double amp, double f, int delay) {
+  std::ostringstream s;
+  s << R"({"name": "open", "sample_rate_hz": 4000, "duration_s": 0.5, "plant": )" << plant
+    << R"(, "reference": {"type": "sine", "amplitude_um": )" << amp << R"(, "frequency_hz": )" << f
+    << R"(}, "delay_samples": )" << delay << R"(, "metrics": [{"from_s": 0.1}]})";
+  return s.str();
+}
+
+}  // namespace
+
+TEST_CASE("sim: open loop on a linear plant has the error of its frequency response") {
+  // The runner reads a plant's step(u(k)) as y_true(k + 1) (sim/closed_loop.hpp), so the
+  // loop's map r → y_true is z^−(1 + nk + delay) b0/(1 − a z⁻¹), evaluated here directly.
+  struct Case {
+    double b0, a;
+    int nk, delay;
+    double f;
+  };
+  const double amp = 20, fs_hz = 4000;
+  for (const Case c : {Case{0.5, 0.5, 0, 0, 200}, Case{0.3, 0.8, 2, 1, 100}, Case{1.2, -0.3, 1, 0, 400}}) {
+    INFO("b0 " << c.b0 << " a " << c.a << " nk " << c.nk << " delay " << c.delay << " f " << c.f);
+    auto s = parse_scenario(open_loop_scenario(first_order(c.b0, c.a, c.nk), amp, c.f, c.delay));
+    REQUIRE(s.ok());
+    auto r = simulate(*s);
+    REQUIRE(r.ok());
+    const double w = 2 * std::numbers::pi * c.f / fs_hz;
+    const std::complex<double> zinv = std::polar(1.0, -w);
+    const std::complex<double> g = std::pow(zinv, 1 + c.nk + c.delay) * c.b0 / (1.0 - c.a * zinv);
+    const double rms_expected = std::abs(1.0 - g) * amp / std::sqrt(2.0);
+    REQUIRE(r->windows.size() == 1);
+    const auto& m = r->windows[0].metrics;
+    // The window (0.1 s … 0.5 s) is a whole number of periods; the transient a^400 is gone.
+    CHECK(m.samples == 1600);
+    CHECK(m.rms_error == Approx(rms_expected).epsilon(1e-9));
+    CHECK(m.rms_percent == Approx(100 * rms_expected / amp).epsilon(1e-9));
+    CHECK(m.gain == Approx(std::abs(g)).epsilon(1e-9));
+    CHECK(m.phase_rad == Approx(std::arg(g)).margin(1e-9));
+    // u = r in open loop: control RMS is the reference's A/√2.
+    CHECK(m.control_rms == Approx(amp / std::sqrt(2.0)).epsilon(1e-9));
+  }
+}
+
+TEST_CASE("sim: a gain perturbation of +20 % scales the open-loop output by 1.2") {
+  auto nominal = parse_scenario(open_loop_scenario(first_order(0.4, 0.6, 1), 10, 50, 0));
+  auto perturbed = parse_scenario(open_loop_scenario(first_order(0.4, 0.6, 1, R"(, "perturb": {"gain": 0.2})"), 10, 50, 0));
+  REQUIRE(nominal.ok());
+  REQUIRE(perturbed.ok());
+  auto a = simulate(*nominal);
+  auto b = simulate(*perturbed);
+  REQUIRE(a.ok());
+  REQUIRE(b.ok());
+  REQUIRE(a->y_true.size() == b->y_true.size());
+  for (std::size_t k = 0; k < a->y_true.size(); k += 97) CHECK(b->y_true[k] == Approx(1.2 * a->y_true[k]).margin(1e-12));
+  CHECK(b->windows[0].metrics.gain == Approx(1.2 * a->windows[0].metrics.gain).epsilon(1e-9));
+  // The preset's perturbation does the same to the thesis's model.
+  const std::string preset = R"({"type": "preset", "perturb": {"gain": 0.2}})";
+  auto p = parse_scenario(open_loop_scenario(preset, 0.5, 50, 0));
+  auto q = parse_scenario(open_loop_scenario(R"({"type": "preset"})", 0.5, 50, 0));
+  REQUIRE(p.ok());
+  REQUIRE(q.ok());
+  auto pr = simulate(*p);
+  auto qr = simulate(*q);
+  REQUIRE(pr.ok());
+  REQUIRE(qr.ok());
+  CHECK(pr->windows[0].metrics.gain == Approx(1.2 * qr->windows[0].metrics.gain).epsilon(1e-9));
+}
+
+TEST_CASE("sim: the trace has a header and duration * fs rows; --json holds the table's numbers") {
+  const std::string scenario = write_file("trace.json", R"({"name": "trace", "duration_s": 0.25,
+    "plant": {"type": "preset"}, "reference": {"type": "sine", "amplitude_um": 20, "frequency_hz": 50},
+    "noise": {"std_um": 0.02, "seed": 3}, "quantisation": true, "delay_samples": 1, "saturation_v": 4,
+    "controller": {"type": "pid", "kp": 0.01, "ki": 20},
+    "metrics": [{"from_s": 0.05}, {"last_s": 0.1}]})");
+  const std::string trace = (work / "trace.csv").string();
+  std::string out, err;
+  REQUIRE(run({"--scenario", scenario, "--trace", trace}, out, err) == 0);
+  INFO(err);
+  std::ifstream in(trace);
+  std::string line, header;
+  std::getline(in, header);
+  CHECK(header == "t,r,y_measured,y_true,u,faults");
+  long rows = 0;
+  while (std::getline(in, line)) ++rows;
+  CHECK(rows == 1000);  // 0.25 s at 4 kHz
+  CHECK_FALSE(fs::exists(trace + ".tmp"));
+
+  // The table: after the header line, one row per window; its last nine fields are numbers.
+  std::vector<std::vector<double>> table;
+  {
+    std::istringstream t(out);
+    bool in_rows = false;
+    while (std::getline(t, line)) {
+      if (line.rfind("window", 0) == 0) {
+        in_rows = true;
+        continue;
+      }
+      if (!in_rows) continue;
+      std::istringstream f(line);
+      std::vector<std::string> fields;
+      for (std::string x; f >> x;) fields.push_back(x);
+      REQUIRE(fields.size() >= 9);
+      std::vector<double> v;
+      for (std::size_t i = fields.size() - 9; i < fields.size(); ++i) v.push_back(std::stod(fields[i]));
+      table.push_back(v);
+    }
+  }
+  REQUIRE(table.size() == 2);
+
+  std::string json_out;
+  REQUIRE(run({"--scenario", scenario, "--json"}, json_out, err) == 0);
+  const auto j = nlohmann::json::parse(json_out);
+  REQUIRE(j.at("windows").size() == 2);
+  CHECK(j.at("samples") == 1000);
+  const char* keys[] = {"rms_error_um",      "max_error_um", "rms_percent", "max_percent", "control_rms_v",
+                        "saturated_percent", "control_total_variation_v", "gain", "phase_deg"};
+  for (std::size_t w = 0; w < 2; ++w)
+    for (std::size_t i = 0; i < 9; ++i) {
+      INFO("window " << w << " " << keys[i]);
+      const double v = j["windows"][w][keys[i]].get<double>();
+      CHECK(table[w][i] == Approx(v).epsilon(5e-4).margin(1e-12));  // the table prints 4 digits
+    }
+  // And the JSON is the simulation's own numbers, not a rounding of the table.
+  auto s = parse_scenario(*read_text(scenario));
+  REQUIRE(s.ok());
+  auto r = simulate(*s);
+  REQUIRE(r.ok());
+  CHECK(j["windows"][1]["rms_error_um"].get<double>() == r->windows[1].metrics.rms_error);
+}
+
+TEST_CASE("sim: refused runs exit 2 and write nothing; divergence exits 1") {
+  const std::string good = write_file("good.json", open_loop_scenario(R"({"type": "preset"})", 1, 50, 0));
+  std::string out, err;
+
+  SECTION("a trace that cannot be written") {
+    const std::string trace = (work / "no-such-dir" / "t.csv").string();
+    CHECK(run({"--scenario", good, "--trace", trace}, out, err) == exit_usage);
+    CHECK(err.find("--trace") != std::string::npos);
+    CHECK(err.find("cannot be written") != std::string::npos);
+    CHECK(out.empty());
+    CHECK_FALSE(fs::exists(trace));
+  }
+  SECTION("a malformed scenario keeps an existing trace file untouched") {
+    const std::string bad = write_file("bad.json", R"({"duration_s": 1, "plant": {"type": "preset", "gian": 2},
+      "reference": {"type": "sine", "amplitude_um": 1, "frequency_hz": 5}})");
+    const std::string trace = write_file("keep.csv", "old\n");
+    CHECK(run({"--scenario", bad, "--trace", trace}, out, err) == exit_usage);
+    CHECK(err.find("/plant/gian: unknown key") != std::string::npos);
+    std::ifstream in(trace);
+    std::string first;
+    std::getline(in, first);
+    CHECK(first == "old");
+  }
+  SECTION("usage errors") {
+    CHECK(run({}, out, err) == exit_usage);
+    CHECK(err.find("--scenario FILE.json is required") != std::string::npos);
+    CHECK(run({"--scenario", good, "--frobnicate"}, out, err) == exit_usage);
+    CHECK(run({"--scenario", (work / "missing.json").string()}, out, err) == exit_usage);
+    CHECK(err.find("cannot be read") != std::string::npos);
+  }
+  SECTION("an unstable plant diverges: exit 1, and the table says so") {
+    const std::string unstable = write_file("unstable.json", open_loop_scenario(first_order(1, 1.5, 0), 1, 50, 0));
+    CHECK(run({"--scenario", unstable}, out, err) == exit_diverged);
+    CHECK(out.find("DIVERGED") != std::string::npos);
+  }
+}
+
+TEST_CASE("sim: the hysteretic plants are built from the file") {
+  SECTION("a Prandtl-Ishlinskii plant with one play of threshold 0 is the static gain w") {
+    // A play of threshold 0 is the identity, so y = w u, read by the runner one tick later:
+    // gain w and phase −ωT against r at 50 Hz.
+    auto s = parse_scenario(open_loop_scenario(R"({"type": "prandtl_ishlinskii", "thresholds": [0], "weights": [0.5]})", 4, 50, 0));
+    REQUIRE(s.ok());
+    auto r = simulate(*s);
+    REQUIRE(r.ok());
+    CHECK(r->windows[0].metrics.gain == Approx(0.5).epsilon(1e-9));
+    CHECK(r->windows[0].metrics.phase_rad == Approx(-2 * std::numbers::pi * 50 / 4000).margin(1e-9));
+  }
+  SECTION("Jiles-Atherton: the gain perturbation scales, a parameter perturbation changes the plant") {
+    const std::string ja = R"({"type": "jiles_atherton"})";
+    auto a = parse_scenario(open_loop_scenario(ja, 20, 50, 0));
+    auto b = parse_scenario(open_loop_scenario(R"({"type": "jiles_atherton", "perturb": {"gain": 0.2}})", 20, 50, 0));
+    auto c = parse_scenario(open_loop_scenario(R"({"type": "jiles_atherton", "perturb": {"pinning": -0.2}})", 20, 50, 0));
+    REQUIRE(a.ok());
+    REQUIRE(b.ok());
+    REQUIRE(c.ok());
+    for (auto* s : {&*a, &*b, &*c}) s->controller.feedforward_gain = 0.09;
+    auto ra = simulate(*a);
+    auto rb = simulate(*b);
+    auto rc = simulate(*c);
+    REQUIRE(ra.ok());
+    REQUIRE(rb.ok());
+    REQUIRE(rc.ok());
+    CHECK(rb->windows[0].metrics.gain == Approx(1.2 * ra->windows[0].metrics.gain).epsilon(1e-9));
+    CHECK(std::abs(rc->windows[0].metrics.gain - ra->windows[0].metrics.gain) > 1e-3);
+  }
+  SECTION("an observer-based controller on a plant without a linear model needs one in the file") {
+    auto s = parse_scenario(R"({"duration_s": 0.1, "plant": {"type": "prandtl_ishlinskii", "thresholds": [0], "weights": [1]},
+      "reference": {"type": "sine", "amplitude_um": 1, "frequency_hz": 50}, "controller": {"type": "smc"}})");
+    REQUIRE(s.ok());
+    auto r = simulate(*s);
+    REQUIRE_FALSE(r.ok());
+    CHECK(std::string(r.error().message.view()).find("/controller/model") != std::string::npos);
+  }
+}
