@@ -9,13 +9,19 @@
 #include <new>
 #include <numbers>
 #include <random>
+#include <type_traits>
 #include <vector>
 
+#include "magctl/control/observer_controller.hpp"
 #include "magctl/control/pid.hpp"
 #include "magctl/control/repetitive.hpp"
+#include "magctl/control/sliding_mode.hpp"
+#include "magctl/control/switching.hpp"
 #include "magctl/model/analysis.hpp"
 #include "magctl/model/presets/mou2002.hpp"
 #include "magctl/model/state_space.hpp"
+#include "magctl/observe/luenberger.hpp"
+#include "magctl/observe/pole_placement.hpp"
 #include "support/check.hpp"
 
 // A counting global operator new (every form: plain, array, nothrow, aligned): step(),
@@ -423,4 +429,52 @@ TEMPLATE_TEST_CASE("Repetitive: step, set_period and rephase do not allocate", "
   counting = false;
   CHECK(allocations == 0);
   CHECK(std::isfinite(static_cast<double>(acc)));
+}
+
+TEST_CASE("Repetitive wraps any controller: the thesis's observer + sliding-mode controller", "[repetitive]") {
+  // control.md's controller on the delay-free model (D ≠ 0): observer poles z = 0.5, λ = 10,
+  // K = 2 V in a boundary layer 2 φ*; the loop y = plant.step(c.step(r, y)).
+  namespace mou = presets::mou2002;
+  const auto model = mou::delay_free_state_space<double>();
+  const std::array<std::complex<double>, 2> poles{0.5, 0.5};
+  auto obs = made(LuenbergerObserver<double, 2>::make(model, made(place_observer_poles(model, poles))));
+  const double k_sw = 2, lambda = 10, t = model.sample_time();
+  const double phi = 2 * model.D()(0, 0) * k_sw * (2 / t + 2 * lambda);
+  auto law = made(SlidingModeLaw<double, 2, Saturation>::make(
+      model, {.surface = {.lambda = lambda}, .switching = {.gain = k_sw, .boundary_layer = phi}}));
+  const auto smc = made(make_observer_controller(obs, law, mou::command_limits<double>()));
+  static_assert(Controller<Repetitive<std::remove_cvref_t<decltype(smc)>>>);
+
+  auto run = [&](double kr, std::vector<double>& u_out) {
+    auto rc = made(make_repetitive<128>(smc, {.period = 80, .gain = kr, .lead = 0, .limit = 4}));
+    auto plant = made(DiscretePlant<double, 2>::make(model));
+    double y = plant.output();
+    std::vector<double> block(8, 0.0);
+    for (long k = 0; k < 8 * 800; ++k) {
+      const double r = 20 * std::sin(2 * pi * static_cast<double>(k) / 80);
+      block[static_cast<std::size_t>(k / 800)] += (r - y) * (r - y) / 800;
+      const double u = rc.step(r, y);
+      u_out.push_back(u);
+      y = plant.step(u);
+    }
+    for (double& b : block) b = std::sqrt(b);
+    return block;
+  };
+  std::vector<double> u_memory, u_none, u_alone;
+  const std::vector<double> learned = run(0.05, u_memory);
+  const std::vector<double> none = run(0.0, u_none);
+  // kr = 0 and an empty memory: the wrapped controller's own commands, sample for sample.
+  auto alone = smc;
+  auto plant = made(DiscretePlant<double, 2>::make(model));
+  double y = plant.output();
+  for (long k = 0; k < 8 * 800; ++k) {
+    const double u = alone.step(20 * std::sin(2 * pi * static_cast<double>(k) / 80), y);
+    u_alone.push_back(u);
+    y = plant.step(u);
+  }
+  CHECK(u_none == u_alone);
+  INFO("rms per 10 periods, SMC alone " << none[7] << " um; with the memory " << learned[0] << " -> " << learned[7]);
+  CHECK(none[7] > 1.0);                 // the boundary-layer SMC lags: ~1.1 um
+  CHECK(learned[7] < 0.05 * none[7]);   // the memory removes 95 % of it within 2 s
+  for (std::size_t i = 1; i < 5; ++i) CHECK(learned[i] < learned[i - 1]);
 }

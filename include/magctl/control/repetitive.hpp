@@ -5,8 +5,8 @@
 /// tracking error.
 ///
 ///     u(k)    = u_fb(k) + u_rc(k),         u_fb(k) = C.step(r(k), y(k)),   e = r − y
-///     u_rc(k) = Q(q) · [ u_rc(k − N) + kr · e(k − N + m) ]
-///     Q(q)    = q0 + Σ_{i=1..H} q_i (q^i + q^−i)          (zero phase, symmetric, Q(1) = 1)
+///     u_rc(k) = Q(z) · [ u_rc(k − N) + kr · e(k − N + m) ]
+///     Q(z)    = q0 + Σ_{i=1..H} q_i (z^i + z^−i)          (zero phase, symmetric, Q(1) = 1)
 ///
 /// The internal model 1/(1 − z^−N) is Inoue et al. 1981 (Proc. 8th IFAC World Congress) and Hara,
 /// Yamamoto, Omata & Nakano 1988 (IEEE TAC 33(7), eq. 1–3: repetitive control with a low-pass
@@ -25,14 +25,15 @@
 ///
 /// ## Implementation
 /// The memory holds s(t) = u_rc(t) + kr e(t + m): at tick k the new error completes
-/// s(k − m) = u_rc(k − m) + kr e(k), and
+/// s(k − m) = clamp(u_rc(k − m) + kr e(k), ±limit), and
 ///
-///     u_rc(k) = Σ_j h_j s(k − D0 − j),   D0 = ⌊N⌋ − H,  j = 0 … 2H + 1,
+///     u_rc(k) = clamp(Σ_j h_j s(k − D0 − j), ±limit),   D0 = ⌊N⌋ − H,  j = 0 … 2H + 1,
 ///
 /// where h = Q's taps convolved with the linear-interpolation pair [1 − f, f], f = N − ⌊N⌋: a
 /// non-integer period N = fs/f_ref (4000/47 = 85.1…) is a fractional delay by linear
-/// interpolation (not Thiran: its all-pass is recursive and does not commute with the zero-
-/// phase Q over a stored period). The taps read the last period around delay N, so the
+/// interpolation, |1 − f + f e^{−jω}| ≤ 1: a mild low-pass that only adds to Q's (Thiran's
+/// all-pass is not implemented: it is recursive, so each read would carry its own state).
+/// The taps read the last period around delay N, so the
 /// "non-causal" taps of Q are samples already stored. One ring of a power-of-two capacity
 /// ≥ MaxPeriod + H + 2 holds s(t) at slot t mod capacity (u_rc(t) provisionally, until e(t + m)
 /// completes it), mirrored one capacity on, so the 2H + 2 taps read contiguous memory from one
@@ -65,8 +66,9 @@
 ///
 /// Inputs r(k), y(k); output u(k); feedthrough as the wrapped controller's (u_rc(k) depends on
 /// e(k) only through the memory, one period later). `step` is O(H) on top of the wrapped
-/// controller (2H + 2 multiply-adds), noexcept, heap-free; `set_period`, `rephase` are O(N)
-/// (a stack array of the buffer's capacity). Models `Controller`.
+/// controller (2H + 2 multiply-adds, two clamps, a few loads and stores), noexcept, heap-free;
+/// `set_period`, `rephase` are O(capacity) with a stack array of the capacity. Models
+/// `Controller`.
 
 #include <algorithm>
 #include <array>
@@ -76,6 +78,7 @@
 #include <cstdint>
 #include <limits>
 #include <numbers>
+#include <type_traits>
 #include <utility>
 
 #include "magctl/core/concepts.hpp"
@@ -127,6 +130,7 @@ struct RepetitiveState {
   S output = 0;                    ///< u_rc of the last step
 };
 
+/// Controller `C` plus a period memory of capacity MaxPeriod samples and a (2 QHalf + 1)-tap Q.
 template <Controller C, Scalar S = typename C::scalar_type, std::size_t MaxPeriod = 256, std::size_t QHalf = 1>
 class Repetitive {
   static_assert(std::is_same_v<S, typename C::scalar_type>, "Repetitive: S must be the wrapped controller's scalar");
