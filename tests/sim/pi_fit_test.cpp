@@ -8,7 +8,9 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <cstdio>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <vector>
 
@@ -280,4 +282,70 @@ TEST_CASE("PI fit: a biased asymmetric loop needs the modified PI", "[sim][pi_fi
   const auto modified_noisy = made(fit_prandtl_ishlinskii<double, 8>(v, yn, std::span<const double>(th),
                                                                      {.polynomial_degree = 2, .input_offset = 0.8}));
   CHECK(modified_noisy.rms_error == Approx(0.02).epsilon(0.05));
+}
+
+// The figures of docs/hysteresis.md, "On the Jiles–Atherton Terfenol-D plant": the asserted
+// relations are the page's claims (the modified PI fits and compensates the biased loop much
+// better than the classical one); the printed figures are the page's tables.
+#include "magctl/sim/jiles_atherton.hpp"
+#include "magctl/sim/presets/terfenol.hpp"
+
+TEST_CASE("PI fit on the Jiles-Atherton plant: the modified PI fits and compensates the biased loop", "[sim][pi_fit][ja]") {
+  const double T = 1.0 / 4000;
+  auto ja = made(JilesAthertonActuator<double>::make(terfenol_actuator<double>(T)));
+  const int n = 4 * 4000;  // 2 V at 1 Hz for 2 s, then decaying over 2 s: nested minor loops
+  std::vector<double> v(static_cast<std::size_t>(n)), y(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    const double t = k * T;
+    v[std::size_t(k)] = 2 * (t < 2 ? 1.0 : std::exp(-(t - 2))) * std::sin(2 * std::numbers::pi * t);
+    y[std::size_t(k)] = ja.step(v[std::size_t(k)]);
+  }
+  std::vector<double> th;
+  for (int j = 0; j < 10; ++j) th.push_back(0.2 * j);
+  const std::span<const double> ths(th);
+  const auto plain = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths));
+  const auto classical = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.output_offset = true}));
+  const auto quadratic = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.polynomial_degree = 2}));
+  const auto cubic = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.polynomial_degree = 3}));
+  std::printf("pi_fit_test (JA plant, +-2 V at 1 Hz): classical %.1f %%, + constant %.1f %%, quadratic %.1f %%, "
+              "cubic %.1f %% RMS of the half range\n",
+              plain.rms_percent, classical.rms_percent, quadratic.rms_percent, cubic.rms_percent);
+  CHECK(plain.rms_percent > 20);
+  CHECK(classical.rms_percent > 1.5 * quadratic.rms_percent);
+  CHECK(quadratic.rms_percent < 6);
+  CHECK(cubic.rms_percent <= quadratic.rms_percent * 1.001);
+
+  // Open loop: y_d = A sin 2πt about the rest point, A = 0.8 of the nearer recorded extreme.
+  const double A = 0.8 * std::min(*std::max_element(y.begin(), y.end()), -*std::min_element(y.begin(), y.end()));
+  double num = 0, den = 0;
+  for (int k = 0; k < n; ++k) {
+    num += v[std::size_t(k)] * y[std::size_t(k)];
+    den += v[std::size_t(k)] * v[std::size_t(k)];
+  }
+  const double g = num / den;
+  const auto open_loop = [&](const PrandtlIshlinskiiParams<double, 16>* model) {
+    auto plant = made(JilesAthertonActuator<double>::make(terfenol_actuator<double>(T)));
+    std::optional<PrandtlIshlinskiiInverse<double, 16>> inverse;
+    if (model) inverse.emplace(made(PrandtlIshlinskiiInverse<double, 16>::make(*model)));
+    double se = 0;
+    int m = 0;
+    for (int k = 0; k < n; ++k) {
+      const double yd = A * std::sin(2 * std::numbers::pi * (k + 1) * T);  // y is returned at the period's end
+      const double yy = plant.step(inverse ? inverse->step(yd) : yd / g);
+      if (inverse) CHECK(inverse->faults() == Fault::none);
+      if (k >= 4000) {
+        se += (yy - yd) * (yy - yd);
+        ++m;
+      }
+    }
+    return std::sqrt(se / m);
+  };
+  const double e_gain = open_loop(nullptr), e_classical = open_loop(&classical.params),
+               e_quadratic = open_loop(&quadratic.params), e_cubic = open_loop(&cubic.params);
+  std::printf("pi_fit_test (JA plant, open loop, %.1f um at 1 Hz): 1/g (g = %.2f um/V) %.2f um, classical inverse "
+              "%.2f um, quadratic %.2f um, cubic %.2f um RMS\n",
+              A, g, e_gain, e_classical, e_quadratic, e_cubic);
+  CHECK(e_quadratic < 0.35 * e_classical);
+  CHECK(e_quadratic < 0.15 * e_gain);
+  CHECK(e_quadratic < 0.1 * A);
 }
