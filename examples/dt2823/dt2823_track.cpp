@@ -16,12 +16,13 @@
 //
 // Prints one summary; exit status 0 after a complete run, 1 on bad arguments or set-up
 // errors, 2 when a fault stopped the loop, 130 when SIGINT/SIGTERM did.
-#include <charconv>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
 #include <string_view>
+#include <utility>
 
 #include <magctl/control/design.hpp>
 #include <magctl/control/pid.hpp>
@@ -251,7 +252,9 @@ int main(int argc, char** argv) {
           std::fprintf(stderr, "dt2823-track: %s\n", std::string(s.error().what()).c_str());
           return 1;
         }
-        return run_on(*adc, a, "DT2823 at port base", [] { return std::nan(""); });
+        char what[48];
+        std::snprintf(what, sizeof what, "DT2823 at port base 0x%03X", a.base);
+        return run_on(*adc, a, what, [] { return std::nan(""); });
 #else
         return usage("--hardware: port I/O (<sys/io.h>, Linux x86) is not available on this platform");
 #endif
@@ -269,7 +272,8 @@ int main(int argc, char** argv) {
           std::fprintf(stderr, "dt2823-track: %s\n", std::string(z.error().what()).c_str());
           return 1;
         }
-        return run_on(*io, a, "Comedi device", [] { return std::nan(""); });
+        const std::string what = "Comedi device " + a.comedi_device;
+        return run_on(*io, a, what.c_str(), [] { return std::nan(""); });
 #else
         return usage("--comedi: built without comedilib (install libcomedi-dev and re-configure)");
 #endif
