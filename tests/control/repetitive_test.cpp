@@ -154,25 +154,35 @@ TEMPLATE_TEST_CASE("Repetitive: the memory equation against one written out with
   using S = TestType;
   struct Case { double n; int m; double limit; };
   const Case cases[] = {{80, 0, 1e9}, {80, 3, 1e9}, {4000.0 / 47.0, 2, 1e9}, {12.5, 1, 0.8}};
-  for (const Case& c : cases) {
-    CAPTURE(c.n, c.m);
-    RepetitiveParams<S, 1> p{.period = S(c.n), .gain = S(0.3), .lead = c.m, .q = {S(0.5), S(0.25)}, .limit = S(c.limit)};
-    auto rc = made(Repetitive<Gain<S>>::make(Gain<S>{S(0.1)}, p));
-    NaiveMemory naive{static_cast<double>(S(c.n)), 0.3, static_cast<double>(S(c.limit)), c.m, {0.5, 0.25}, {}, {}};
-    std::mt19937_64 gen(7);
-    std::uniform_real_distribution<double> d(-1, 1);
-    double worst = 0;
-    for (int k = 0; k < 1000; ++k) {
-      const S r = S(std::sin(2 * pi * k / c.n) + 0.2 * d(gen));
-      const S y = S(0.3 * d(gen));
-      const S u = rc.step(r, y);
-      const double u_naive = naive.step(static_cast<double>(r) - static_cast<double>(y));
-      worst = std::max(worst, std::abs(static_cast<double>(rc.learned_output()) - u_naive));
-      REQUIRE(static_cast<double>(u) == Approx(0.1 * (static_cast<double>(r) - static_cast<double>(y)) +
-                                               static_cast<double>(rc.learned_output())).margin(tol<S>(1e-12, 1e-5)));
+  // Q = 1 (QHalf = 0), [0.25 0.5 0.25] (1), the binomial [1 4 6 4 1]/16 (2).
+  magctl::test::for_each_constant<std::size_t{0}, std::size_t{1}, std::size_t{2}>([&](auto half) {
+    constexpr std::size_t H = decltype(half)::value;
+    std::array<S, H + 1> q{};
+    std::vector<double> qd;
+    if constexpr (H == 0) qd = {1.0};
+    if constexpr (H == 1) qd = {0.5, 0.25};
+    if constexpr (H == 2) qd = {0.375, 0.25, 0.0625};
+    for (std::size_t i = 0; i <= H; ++i) q[i] = S(qd[i]);
+    for (const Case& c : cases) {
+      CAPTURE(H, c.n, c.m);
+      RepetitiveParams<S, H> p{.period = S(c.n), .gain = S(0.3), .lead = c.m, .q = q, .limit = S(c.limit)};
+      auto rc = made(Repetitive<Gain<S>, S, 256, H>::make(Gain<S>{S(0.1)}, p));
+      NaiveMemory naive{static_cast<double>(S(c.n)), 0.3, static_cast<double>(S(c.limit)), c.m, qd, {}, {}};
+      std::mt19937_64 gen(7);
+      std::uniform_real_distribution<double> d(-1, 1);
+      double worst = 0;
+      for (int k = 0; k < 1000; ++k) {
+        const S r = S(std::sin(2 * pi * k / c.n) + 0.2 * d(gen));
+        const S y = S(0.3 * d(gen));
+        const S u = rc.step(r, y);
+        const double u_naive = naive.step(static_cast<double>(r) - static_cast<double>(y));
+        worst = std::max(worst, std::abs(static_cast<double>(rc.learned_output()) - u_naive));
+        REQUIRE(static_cast<double>(u) == Approx(0.1 * (static_cast<double>(r) - static_cast<double>(y)) +
+                                                 static_cast<double>(rc.learned_output())).margin(tol<S>(1e-12, 1e-5)));
+      }
+      CHECK(worst < tol<S>(1e-12, 2e-4));
     }
-    CHECK(worst < tol<S>(1e-12, 2e-4));
-  }
+  });
 }
 
 TEMPLATE_TEST_CASE("Repetitive: make and set_params refuse bad parameters, naming them", "[repetitive]", float, double) {
