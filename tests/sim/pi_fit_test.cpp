@@ -307,9 +307,11 @@ TEST_CASE("PI fit on the Jiles-Atherton plant: the modified PI fits and compensa
   const auto classical = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.output_offset = true}));
   const auto quadratic = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.polynomial_degree = 2}));
   const auto cubic = made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.polynomial_degree = 3}));
+  const auto biased =
+      made(fit_prandtl_ishlinskii<double, 16>(v, y, ths, {.polynomial_degree = 2, .input_offset = 3, .iterations = 200}));
   std::printf("pi_fit_test (JA plant, +-2 V at 1 Hz): classical %.1f %%, + constant %.1f %%, quadratic %.1f %%, "
-              "cubic %.1f %% RMS of the half range\n",
-              plain.rms_percent, classical.rms_percent, quadratic.rms_percent, cubic.rms_percent);
+              "cubic %.1f %%, quadratic with b = 3 V %.1f %% RMS of the half range\n",
+              plain.rms_percent, classical.rms_percent, quadratic.rms_percent, cubic.rms_percent, biased.rms_percent);
   CHECK(plain.rms_percent > 20);
   CHECK(classical.rms_percent > 1.5 * quadratic.rms_percent);
   CHECK(quadratic.rms_percent < 6);
@@ -341,10 +343,11 @@ TEST_CASE("PI fit on the Jiles-Atherton plant: the modified PI fits and compensa
     return std::sqrt(se / m);
   };
   const double e_gain = open_loop(nullptr), e_classical = open_loop(&classical.params),
-               e_quadratic = open_loop(&quadratic.params), e_cubic = open_loop(&cubic.params);
+               e_quadratic = open_loop(&quadratic.params), e_cubic = open_loop(&cubic.params),
+               e_biased = open_loop(&biased.params);
   std::printf("pi_fit_test (JA plant, open loop, %.1f um at 1 Hz): 1/g (g = %.2f um/V) %.2f um, classical inverse "
-              "%.2f um, quadratic %.2f um, cubic %.2f um RMS\n",
-              A, g, e_gain, e_classical, e_quadratic, e_cubic);
+              "%.2f um, quadratic %.2f um, cubic %.2f um, quadratic with b = 3 V %.2f um RMS\n",
+              A, g, e_gain, e_classical, e_quadratic, e_cubic, e_biased);
   CHECK(e_quadratic < 0.35 * e_classical);
   CHECK(e_quadratic < 0.15 * e_gain);
   CHECK(e_quadratic < 0.1 * A);
