@@ -792,6 +792,7 @@ inline std::string plot_script(const std::string& data, const std::string& png, 
   std::ostringstream g;
   g << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,700 } "
        "else { set terminal png size 1000,700 }\n"
+    << "set termoption noenhanced\n"
     << "set output '" << png << "'\n"
     << "set datafile separator ','\n"
     << "set multiplot layout 2,1 title '" << title << "'\n"
