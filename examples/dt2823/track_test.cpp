@@ -1,6 +1,7 @@
 // dt2823-track's loop on the simulated board: it tracks the thesis's 20 µm 50 Hz sine as well as
 // a direct simulation of the same plant and controller, and leaves the D/A at 0 V on every way
 // out — normal end, a fault in the tick, an exception, SIGINT.
+#include <algorithm>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
@@ -17,6 +18,7 @@
 #include <magctl/model/state_space.hpp>
 
 #include "dt2823/dt2823.hpp"
+#include "dt2823/recording_io.hpp"
 #include "dt2823/safe_output.hpp"
 #include "dt2823/simulated_board.hpp"
 #include "dt2823/track.hpp"
@@ -280,3 +282,32 @@ TEST_CASE("the thesis controller on the simulated board wired to the Jiles-Ather
   CHECK(adc.io().da_volts() == 0.0);
 }
 #endif
+
+TEST_CASE("each tick is the thesis's sample sequence: trigger, DADAT, convert", "[dt2823][track]") {
+  using Rec = RecordingIo<Board>;
+  auto adc = made(Dt2823<Rec>::make(Rec(made(Board::make(linear_plant())))));
+  REQUIRE(adc.start().ok());
+  adc.io().clear();
+  auto c = made(firmware::make_thesis_controller<double>());
+  TrackOptions o = fast(0.0025);  // 10 ticks
+  TrackRecord rec(planned_ticks(o));
+  const auto s = track(adc, c, o, rec, nullptr);
+  REQUIRE(s.run == 10);
+  const auto writes = adc.io().writes();
+  // 10 × (SUPCSR ← trigger, DADAT ← u, SUPCSR ← convert), then the zeroing twice (the explicit
+  // zero_output and the guard's): DADAT ← 0, SUPCSR ← convert.
+  REQUIRE(writes.size() == 10 * 3 + 2 * 2);
+  for (long k = 0; k < 10; ++k) {
+    const auto i = std::size_t(3 * k);
+    CHECK(writes[i] == Access{0xC, 0x0008, true});
+    CHECK(writes[i + 1].offset == 0x8);
+    CHECK(writes[i + 2] == Access{0xC, 0x0080, true});
+    // The word written is the tick's command in two's complement, nearest count.
+    const double n = std::round(std::clamp(rec.u[std::size_t(k)], -4.0, 4.0) * 3276.8);
+    CHECK(writes[i + 1].value == std::uint16_t(std::int32_t(n) & 0xFFFF));
+  }
+  for (std::size_t i = 30; i < writes.size(); i += 2) {
+    CHECK(writes[i] == Access{0x8, 0x0000, true});
+    CHECK(writes[i + 1] == Access{0xC, 0x0080, true});
+  }
+}
