@@ -295,6 +295,8 @@ TEST_CASE("Compensated controllers: step() never allocates", "[control][compensa
   CHECK(counted == 0);
   magctl::test::start_counting_allocations();
   auto* probe = new std::vector<double>(10, sink);
+  // Keep the probe's allocation: clang elides an unused new/delete pair (allowed since C++14).
+  asm volatile("" : : "g"(probe) : "memory");
   CHECK(magctl::test::stop_counting_allocations() > 0);
   delete probe;
 #else

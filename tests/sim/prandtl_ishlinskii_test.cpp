@@ -351,6 +351,8 @@ TEST_CASE("PI: step() of the model, the inverse and the actuator never allocate"
   // The counter does count (a positive control).
   magctl::test::start_counting_allocations();
   auto* probe = new std::vector<double>(100, sink);
+  // Keep the probe's allocation: clang elides an unused new/delete pair (allowed since C++14).
+  asm volatile("" : : "g"(probe) : "memory");
   const long control = magctl::test::stop_counting_allocations();
   CHECK(control > 0);
   delete probe;
