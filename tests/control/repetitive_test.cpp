@@ -488,3 +488,32 @@ TEST_CASE("Repetitive wraps any controller: the thesis's observer + sliding-mode
   CHECK(learned[7] < 0.05 * none[7]);   // the memory removes 95 % of it within 2 s
   for (std::size_t i = 1; i < 5; ++i) CHECK(learned[i] < learned[i - 1]);
 }
+
+TEST_CASE("Repetitive: with preview p the memory learns r(k) - y(k) from the reference received p ticks earlier",
+          "[control][repetitive]") {
+  // A (preview 0) is given r(k); B (preview p) is given r(k + p), as an observer-based law with a
+  // horizon needs it. The wrapped controllers output 0, so u is the memory alone: B's memory must
+  // equal A's sample for sample. r = y = 0 for k < p, so A learns nothing B cannot know.
+  const int p = 3;
+  const double n = 40;
+  auto r = [&](long k) { return k < p ? 0.0 : 2.0 * std::sin(2 * pi * double(k) / n) + 0.5 * std::cos(6 * pi * double(k) / n); };
+  auto y = [&](long k) { return k < p ? 0.0 : 0.3 * std::sin(2 * pi * double(k) / n + 0.4); };
+  RepetitiveParams<double> base{.period = n, .gain = 0.4, .lead = 2};
+  auto a = made(make_repetitive<64>(Gain<double>{}, base));
+  RepetitiveParams<double> withp = base;
+  withp.preview = p;
+  auto b = made(make_repetitive<64>(Gain<double>{}, withp));
+  double largest = 0;
+  for (long k = 0; k < 6 * long(n); ++k) {
+    const double ua = a.step(r(k), y(k));
+    const double ub = b.step(r(k + p), y(k));
+    REQUIRE(ub == Approx(ua).margin(1e-12));
+    largest = std::max(largest, std::abs(ua));
+  }
+  CHECK(largest > 0.5);  // the memory did learn
+  // A preview beyond the reference ring is refused, naming the rule.
+  withp.preview = max_repetitive_preview + 1;
+  auto bad = make_repetitive<64>(Gain<double>{}, withp);
+  REQUIRE_FALSE(bad.ok());
+  CHECK(mentions(bad.error(), "preview"));
+}

@@ -46,6 +46,7 @@
 /// | m      | phase lead, samples                          | 0 ≤ m ≤ ⌊N⌋ − H − 1         |
 /// | q_i    | Q's taps q0 … qH                              | finite, Q(1) = 1, max|Q| ≤ 1 |
 /// | limit  | bound on |u_rc|, actuator units              | > 0 (inf: none)               |
+/// | p      | reference preview the caller applies, samples | 0 ≤ p ≤ 15: e(k) = r(k) − y(k) |
 ///
 /// ## Safety
 /// - |u_rc| ≤ limit, and every stored s within ±limit: an error that pushes a sample further
@@ -112,6 +113,9 @@ template <Scalar S, std::size_t H>
 }
 }  // namespace detail
 
+/// Largest reference preview `Repetitive` can undo (its reference ring holds this many + 1).
+inline constexpr int max_repetitive_preview = 15;
+
 /// Parameters of `Repetitive` (QHalf = H: Q has 2H + 1 taps); validated by `make`, `set_params`.
 template <Scalar S, std::size_t QHalf = 1>
 struct RepetitiveParams {
@@ -120,6 +124,10 @@ struct RepetitiveParams {
   int lead = 0;   ///< m, 0 ≤ m ≤ ⌊N⌋ − H − 1
   std::array<S, QHalf + 1> q = detail::default_repetitive_q<S, QHalf>();  ///< q0, q1 … qH
   S limit = std::numeric_limits<S>::infinity();  ///< |u_rc| ≤ limit, > 0
+  /// p: the caller passes r(k + p), previewed for a wrapped controller that needs it (an
+  /// observer-based law's horizon plus the loop's delay); the memory learns e(k) = r(k) − y(k)
+  /// from the reference received p ticks earlier. 0 ≤ p ≤ max_repetitive_preview.
+  int preview = 0;
 };
 
 /// The memory's flags and counters, visible for logging.
@@ -166,10 +174,14 @@ class Repetitive {
 
     // s(k − m) = u_rc(k − m) + kr e(k), kept within ±limit: nothing is learned further into the
     // limit (anti-windup), nothing while frozen, nothing from a non-finite sample.
-    const S learn = k_.gain * (r - y);  // non-finite for a non-finite r or y (also with kr = 0)
+    // r(k): the reference received `preview` ticks ago (the same r when preview = 0).
+    refs_[k & ref_mask] = r;
+    const S r_now = refs_[(k - k_.preview) & ref_mask];
+    const S learn = k_.gain * (r_now - y);  // non-finite for a non-finite r or y (also with kr = 0)
     const std::int64_t run = has(inner_.faults(), Fault::saturated) ? st_.saturated_run + 1 : 0;
     st_.saturated_run = run;
-    const bool learn_now = (std::abs(learn) <= std::numeric_limits<S>::max()) & (run <= freeze_after_);
+    const bool learn_now = (std::abs(learn) <= std::numeric_limits<S>::max()) & (run <= freeze_after_) &
+                           (k >= k_.preview);
     const std::size_t slot = (k - k_.lead) & mask;
     const S next = ring_[slot] + (learn_now ? learn : S(0));
     put(slot, std::min(std::max(next, k_.low), k_.high));
@@ -226,6 +238,7 @@ class Repetitive {
   void reset() noexcept {
     inner_.reset();
     ring_.fill(S(0));
+    refs_.fill(S(0));
     st_ = State{};
     last_learn_ = S(0);
   }
@@ -245,11 +258,13 @@ class Repetitive {
 
  private:
   static constexpr std::uint64_t mask = capacity - 1;
+  static constexpr std::uint64_t ref_mask = max_repetitive_preview;  // ring of 16 references
 
   struct detail_coeffs {
     std::array<S, taps> h{};         // h[j] multiplies s(k − D0 − taps + 1 + j): oldest first
     std::uint64_t read_offset = 0;   // D0 + taps − 1, D0 = ⌊N⌋ − H
     std::uint64_t lead = 0;
+    std::uint64_t preview = 0;
     std::int64_t whole_period = 0;   // ⌈N⌉
     S gain = 0;
     S low = 0, high = 0;             // ∓limit
@@ -270,6 +285,9 @@ class Repetitive {
     if (p.lead < 0 || p.lead > max_lead)
       return make_error(ErrorCode::invalid_argument, "Repetitive: lead = ", p.lead, " must lie in [0, floor(period) - ",
                         QHalf, " - 1 = ", max_lead, "]");
+    if (p.preview < 0 || p.preview > max_repetitive_preview)
+      return make_error(ErrorCode::invalid_argument, "Repetitive: preview = ", p.preview, " must lie in [0, ",
+                        max_repetitive_preview, "]");
     if (std::isnan(p.limit) || !(p.limit > S(0)))
       return make_error(ErrorCode::invalid_argument, "Repetitive: limit = ", p.limit, " must be > 0");
     S sum = p.q[0];
@@ -303,6 +321,7 @@ class Repetitive {
     }
     k.read_offset = static_cast<std::uint64_t>(whole) - QHalf + taps - 1;
     k.lead = static_cast<std::uint64_t>(p.lead);
+    k.preview = static_cast<std::uint64_t>(p.preview);
     k.whole_period = static_cast<std::int64_t>(std::ceil(p.period));
     k.gain = p.gain;
     k.low = -p.limit;
@@ -353,6 +372,7 @@ class Repetitive {
   C inner_;
   Params params_;
   detail_coeffs k_;
+  std::array<S, max_repetitive_preview + 1> refs_{};  // the last references received
   std::array<S, 2 * capacity> ring_{};  // s(t) at slot t mod capacity, mirrored one capacity on
   State st_{};
   bool learning_ = true;
