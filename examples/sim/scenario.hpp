@@ -614,7 +614,7 @@ inline CompensationSpec parse_compensation(const nlohmann::json& j) {
       if (c.weights.size() != c.thresholds.size())
         fail(o.at("weights"), "must hold as many numbers as /compensation/thresholds (" + std::to_string(c.thresholds.size()) + ")");
       number(o, "linear_weight", c.linear_weight, Rule::any);
-      if (const auto* poly = o.get("polynomial")) c.polynomial = as_numbers(*poly, o.at("polynomial"), Rule::any, 1, 8);
+      if (const auto* poly = o.get("polynomial")) c.polynomial = as_numbers(*poly, o.at("polynomial"), Rule::any, 1, 6);
     }
     number(o, "gain", c.gain, Rule::positive);
   }

@@ -13,7 +13,8 @@
 /// Compile time: the plant and the reference are type-erased here (one small virtual `step`
 /// each — fine in a tool, never in include/), so `run_closed_loop` is instantiated once per
 /// controller type, not once per plant × controller pair; the controllers are a `std::variant`
-/// visited once per run.
+/// visited once per run, and the hysteresis compensation wraps the chosen one behind one more
+/// virtual call (`ErasedController`), adding one type rather than one per law.
 #include <algorithm>
 #include <cmath>
 #include <complex>
@@ -38,6 +39,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magctl/control/compensated.hpp"
 #include "magctl/control/design.hpp"
 #include "magctl/control/equivalent_control.hpp"
 #include "magctl/control/observer_controller.hpp"
@@ -160,6 +162,44 @@ class OpenLoop {
   S gain_;
 };
 
+/// A controller behind one virtual call: what the hysteresis compensation wraps, so that
+/// compensating adds one controller type, not one per law.
+class ErasedController {
+ public:
+  using scalar_type = S;
+
+  template <class C>
+  static ErasedController of(C c) {
+    ErasedController e;
+    e.impl_ = std::make_unique<Model<C>>(std::move(c));
+    return e;
+  }
+
+  S step(S r, S y) noexcept { return impl_->step(r, y); }
+  void reset() noexcept { impl_->reset(); }
+  [[nodiscard]] Fault faults() const noexcept { return impl_->faults(); }
+
+ private:
+  struct Base {
+    virtual ~Base() = default;
+    virtual S step(S r, S y) noexcept = 0;
+    virtual void reset() noexcept = 0;
+    [[nodiscard]] virtual Fault faults() const noexcept = 0;
+  };
+  template <class C>
+  struct Model final : Base {
+    explicit Model(C c) : ctl(std::move(c)) {}
+    S step(S r, S y) noexcept override { return static_cast<S>(ctl.step(r, y)); }
+    void reset() noexcept override { ctl.reset(); }
+    [[nodiscard]] Fault faults() const noexcept override { return ctl.faults(); }
+    C ctl;
+  };
+  std::unique_ptr<Base> impl_;
+};
+
+using PiInverse = sim::PrandtlIshlinskiiInverse<S, max_pi_operators>;
+using CompensatedController = InverseCompensated<ErasedController, PiInverse>;
+
 // ---------------------------------------------------------------------------------------------
 // The controllers the tool can build (one run_closed_loop instantiation each)
 
@@ -172,8 +212,8 @@ using RelaySmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Sign>>;
 using LayerSmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
 using VariableGainSmc = ObserverSmc<VariableGainSlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
 using SuperTwistingSmc = ObserverSmc<SuperTwistingLaw<S, up_to<model_capacity>>>;
-using AnyController =
-    std::variant<OpenLoop, Pid<S>, RelaySmc, LayerSmc, VariableGainSmc, SuperTwistingSmc, firmware::ThesisController<S>>;
+using AnyController = std::variant<OpenLoop, Pid<S>, RelaySmc, LayerSmc, VariableGainSmc, SuperTwistingSmc,
+                                   firmware::ThesisController<S>, CompensatedController>;
 
 // ---------------------------------------------------------------------------------------------
 // Building the parts from the scenario
@@ -574,6 +614,30 @@ struct SimResult {
   }
 }
 
+/// u = limit(inverse(g · c(r, y))) with the file's PI inverse (control/compensated.hpp),
+/// limited to ±saturation_v.
+[[nodiscard]] inline Result<AnyController> compensate(const Scenario& s, AnyController controller) {
+  const CompensationSpec& c = s.compensation;
+  typename PiInverse::Params p;
+  p.operators = static_cast<int>(c.thresholds.size());
+  for (std::size_t j = 0; j < c.thresholds.size(); ++j) {
+    p.thresholds[j] = c.thresholds[j];
+    p.weights[j] = c.weights[j];
+  }
+  p.linear_weight = c.linear_weight;
+  if (!c.polynomial.empty()) {
+    p.output_polynomial = {};
+    for (std::size_t i = 0; i < c.polynomial.size(); ++i) p.output_polynomial[i] = c.polynomial[i];
+  }
+  auto inverse = PiInverse::make(p);
+  if (!inverse) return detail::at("/compensation", inverse.error());
+  ErasedController inner = std::visit([](auto& k) { return ErasedController::of(std::move(k)); }, controller);
+  auto made = CompensatedController::make(std::move(inner), std::move(*inverse), c.gain,
+                                          Limits<S>{-s.saturation_v, s.saturation_v});
+  if (!made) return detail::at("/compensation", made.error());
+  return AnyController(std::in_place_type<CompensatedController>, std::move(*made));
+}
+
 /// "preview_samples": "auto" — the lag from a command to the true output that the design model
 /// does not hold: h + delay_samples, plus one tick for a linear plant (the runner reads its
 /// C x(k) + D u(k) as y_true(k + 1), sim/closed_loop.hpp). 0 for a controller without a model.
@@ -607,15 +671,20 @@ struct SimResult {
 
 /// Builds and runs the scenario and measures every window (errors name the JSON pointer).
 [[nodiscard]] inline Result<SimResult> simulate(const Scenario& s) {
-  if (s.compensation.type != CompensationType::none)
+  if (s.compensation.type == CompensationType::inverse_pi && s.compensation.fit)
     return make_error(ErrorCode::invalid_argument,
-                      "/compensation/type: inverse_pi is parsed but not built into this magctl-sim yet");
+                      "/compensation/fit: the quasi-static fit is not built into this magctl-sim yet; give the PI parameters");
   auto plant = build_plant(s);
   if (!plant) return plant.error();
   auto ref = build_reference(s);
   if (!ref) return ref.error();
   auto ctl = build_controller(s, plant->model);
   if (!ctl) return ctl.error();
+  if (s.compensation.type == CompensationType::inverse_pi) {
+    auto compensated = compensate(s, std::move(ctl->controller));
+    if (!compensated) return compensated.error();
+    ctl->controller = std::move(*compensated);
+  }
   auto options = loop_options(s, s.preview_samples.value_or(auto_preview(s, *ctl)));
   if (!options) return options.error();
 

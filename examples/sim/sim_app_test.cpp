@@ -3,6 +3,7 @@
 // the refusals of the command line (exit 2, nothing written).
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <filesystem>
@@ -250,4 +251,29 @@ TEST_CASE("sim: the hysteretic plants are built from the file") {
     REQUIRE_FALSE(r.ok());
     CHECK(std::string(r.error().message.view()).find("/controller/model") != std::string::npos);
   }
+}
+
+TEST_CASE("sim: the PI inverse in series with its own PI plant leaves only the runner's tick") {
+  // Plant y = PI[u] (no linear stage), compensation u = PI⁻¹(g·c) with the same PI and g = 1,
+  // controller u = r: y_true(k) = r(k − 1), so the error is |1 − e^{−jωT}| A/√2 exactly.
+  const std::string pi = R"("thresholds": [0, 0.5, 1.0], "weights": [1.0, 0.4, 0.2])";
+  const std::string base = R"({"duration_s": 0.5, "plant": {"type": "prandtl_ishlinskii", )" + pi +
+                           R"(}, "reference": {"type": "sine", "amplitude_um": 3, "frequency_hz": 50}, "metrics": [{"from_s": 0.1}])";
+  auto plain = parse_scenario(base + "}");
+  auto compensated = parse_scenario(base + R"(, "compensation": {"type": "inverse_pi", )" + pi + "}}");
+  REQUIRE(plain.ok());
+  REQUIRE(compensated.ok());
+  auto rp = simulate(*plain);
+  auto rc = simulate(*compensated);
+  REQUIRE(rp.ok());
+  REQUIRE(rc.ok());
+  const double w = 2 * std::numbers::pi * 50 / 4000;
+  const double expected = std::abs(1.0 - std::polar(1.0, -w)) * 3 / std::sqrt(2.0);
+  CHECK(rc->windows[0].metrics.rms_error == Approx(expected).epsilon(1e-9));
+  CHECK(rc->windows[0].metrics.gain == Approx(1).epsilon(1e-9));
+  // Uncompensated, each play of threshold r_j swings ±(A − r_j) on a sine of amplitude A = 3
+  // (50 Hz at 4 kHz samples the crest exactly): max y = 3 + 0.4·2.5 + 0.2·2 = 4.4, against 3.
+  const auto peak = [](const std::vector<double>& y) { return *std::max_element(y.begin() + 400, y.end()); };
+  CHECK(peak(rp->y_true) == Approx(4.4).epsilon(1e-9));
+  CHECK(peak(rc->y_true) == Approx(3.0).epsilon(1e-9));
 }
