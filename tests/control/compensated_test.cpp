@@ -54,8 +54,9 @@ PrandtlIshlinskiiParams<S, 8> janaideh(double scale = 1) {
   return out;
 }
 
-// Hysteresis H (volts → µm), scaled by 1/g, into a linear plant: y = L(H(u)/g). With the
-// design model g·(L/g)... here L is the thesis model itself, so the linear loop is c on L.
+// Hysteresis H (volts → µm), scaled by 1/g, into a linear plant L: y = L(H(u)/g). The
+// controller is designed on L (the thesis's model, input gain g); with u = H⁻¹(g v) the plant
+// sees L(v) — the linear loop, which is c on L alone.
 template <class S, class Linear>
 struct HystereticPlant {
   using scalar_type = S;
