@@ -99,6 +99,7 @@ int main(int argc, char** argv) {
   Rig rig;
   int nb = 2, nf = 1, nk = 0, design_delay = 1, cdesign_delay = 1, pi_degree = 3;
   double st_scale = 1;
+  Learning learn_c{0.1, 3, 20}, learn_v{0.03, 3, 2};
   double pi_volts = 3.8, pi_top = 3.5;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -106,6 +107,9 @@ int main(int argc, char** argv) {
     else if (a == "--orders" && i + 3 < argc) nb = std::atoi(argv[++i]), nf = std::atoi(argv[++i]), nk = std::atoi(argv[++i]);
     else if (a == "--design-delay" && i + 2 < argc) design_delay = std::atoi(argv[++i]), cdesign_delay = std::atoi(argv[++i]);
     else if (a == "--st-scale" && i + 1 < argc) st_scale = std::atof(argv[++i]);
+    else if (a == "--rc" && i + 4 < argc)
+      learn_c.gain = std::atof(argv[++i]), learn_c.lead = std::atoi(argv[++i]), learn_v.gain = std::atof(argv[++i]),
+      learn_v.lead = std::atoi(argv[++i]);
     else if (a == "--pi" && i + 3 < argc) pi_volts = std::atof(argv[++i]), pi_top = std::atof(argv[++i]), pi_degree = std::atoi(argv[++i]);
     else if (a == "--budget" && i + 1 < argc) budget = std::atoi(argv[++i]);
     else if (a == "--no-plot") plots = false;
@@ -233,6 +237,8 @@ int main(int argc, char** argv) {
               tuned.start_cost, tuned.cost, tuned.evaluations, best.lambda, best.gain, best.boundary_layer,
               best.observer_speed);
   auto compensated = take("compensated SMC", compensated_smc(cid.sys, comp.inverse, best));
+  auto compensated_rc = take("compensated SMC + repetitive", compensated_smc<true>(cid.sys, comp.inverse, best, learn_c, cpreview));
+  auto bl_rc = take("boundary-layer SMC + repetitive", with_learning(bl, learn_v, preview));
 
   // ---- 4. Runs ---------------------------------------------------------------------------------
   std::vector<Row> rows;
@@ -263,22 +269,75 @@ int main(int argc, char** argv) {
   run_all("variable-gain SMC", "variable-gain-smc", vg, preview);
   run_all("super-twisting SMC", "super-twisting", st, preview);
   run_all("tuned SMC + inverse PI", "tuned-compensated", compensated, cpreview);
+  run_all("boundary-layer SMC + repetitive", "boundary-layer-smc-repetitive", bl_rc, preview);
+  run_all("tuned SMC + inverse PI + repetitive", "tuned-compensated-repetitive", compensated_rc, cpreview);
 
   // ---- 5. Table ----------------------------------------------------------------------------------
   std::printf("\n== 4. On the Jiles-Atherton actuator: 50 Hz, 0.02 um noise, 16-bit A/D and D/A, 1 sample delay, |u| <= 4 V\n");
   std::printf("   window from t = 0.1 s (steady: the last 1 s of %.1f s)\n", rig.duration_s);
-  std::printf("%-32s %5s %9s %7s %9s %7s %8s %6s %9s\n", "controller", "A um", "RMS um", "RMS %", "max um", "max %",
-              "u RMS V", "sat %", "steady %");
+  std::printf("%-38s %5s %8s %7s %8s %7s %8s %6s %8s %8s\n", "controller", "A um", "RMS um", "RMS %", "max um", "max %",
+              "u RMS V", "sat %", "steady %", "st.max %");
   for (const auto& r : rows) {
     if (r.m.diverged) {
-      std::printf("%-32s %5.0f   diverged\n", r.name.c_str(), r.amplitude);
+      std::printf("%-38s %5.0f   diverged\n", r.name.c_str(), r.amplitude);
       continue;
     }
-    std::printf("%-32s %5.0f %9.3f %7.2f %9.3f %7.2f %8.3f %6.1f %9.2f\n", r.name.c_str(), r.amplitude,
+    std::printf("%-38s %5.0f %8.3f %7.2f %8.3f %7.2f %8.3f %6.1f %8.2f %8.2f\n", r.name.c_str(), r.amplitude,
                 r.m.early.rms_error, r.m.early.rms_percent, r.m.early.max_error, r.m.early.max_percent,
-                r.m.early.control_rms, r.m.early.saturated_percent, r.m.steady.rms_percent);
+                r.m.early.control_rms, r.m.early.saturated_percent, r.m.steady.rms_percent, r.m.steady.max_percent);
   }
   std::printf("\nthesis, experiment (SMC, 20 um): about 2 um error, 10 %% of amplitude\n");
+
+  // ---- 6. Fidelity: the learning controller on perturbed plants and other references ---------
+  progress("5. the learning controller on perturbed plants and other references");
+  std::printf("\n== 5. Tuned SMC + inverse PI + repetitive, designed on the nominal identified models\n");
+  std::printf("%-38s %8s %8s %8s %8s %5s\n", "case", "RMS %", "max %", "steady %", "st.max %", "ok");
+  auto report = [&](const std::string& name, const Metrics& m) {
+    const bool ok = !m.diverged && m.steady.rms_percent <= 1.0;
+    if (m.diverged) std::printf("%-38s   diverged\n", name.c_str());
+    else std::printf("%-38s %8.2f %8.2f %8.2f %8.2f %5s\n", name.c_str(), m.early.rms_percent, m.early.max_percent,
+                     m.steady.rms_percent, m.steady.max_percent, ok ? "yes" : "no");
+  };
+  struct Perturbation {
+    const char* name;
+    double sim::JilesAthertonParams<double>::*field;
+  };
+  const Perturbation perturbations[] = {
+      {"field per volt (actuator gain)", &sim::JilesAthertonParams<double>::field_per_volt},
+      {"saturation magnetostriction", &sim::JilesAthertonParams<double>::saturation_magnetostriction},
+      {"pinning k", &sim::JilesAthertonParams<double>::pinning},
+      {"reversibility c", &sim::JilesAthertonParams<double>::reversibility},
+      {"anhysteretic shape a", &sim::JilesAthertonParams<double>::anhysteretic_shape},
+      {"mechanical resonance", &sim::JilesAthertonParams<double>::natural_frequency_hz},
+  };
+  for (const auto& pert : perturbations)
+    for (double f : {0.8, 1.2}) {
+      auto params = sim::terfenol_actuator<double>(T);
+      params.*(pert.field) *= f;
+      auto perturbed = take("perturbed plant", Actuator::make(params));
+      char name[96];
+      std::snprintf(name, sizeof name, "%s x %.1f", pert.name, f);
+      report(name, take(name, run(perturbed, compensated_rc, cpreview, 20.0, rig)));
+    }
+  for (double a : {10.0, 40.0}) {
+    char name[96];
+    std::snprintf(name, sizeof name, "%.0f um at 50 Hz", a);
+    report(name, take(name, run(actuator, compensated_rc, cpreview, a, rig)));
+  }
+  for (double hz : {25.0, 100.0, 200.0}) {
+    Learning l = learn_c;
+    l.period = fs / hz;
+    auto c = take("learning controller", compensated_smc<true>(cid.sys, comp.inverse, best, l, cpreview));
+    char name[96];
+    std::snprintf(name, sizeof name, "20 um at %.0f Hz", hz);
+    report(name, take(name, run(actuator, c, cpreview, 20.0, rig, {}, hz)));
+  }
+  {
+    // The out-of-round part: a fundamental and its second harmonic, 50 Hz.
+    auto two = take("reference", sim::TwoSine<double>::make(
+        {.a1 = 16, .f1 = 50, .a2 = 6, .f2 = 100, .phase2_rad = 1.0, .sample_time = T}));
+    report("two harmonics (16 + 6 um, 50 + 100 Hz)", take("two harmonics", run(actuator, compensated_rc, cpreview, two, 0.0, 0.0, rig)));
+  }
   std::printf("traces%s in %s\n", gp ? " and plots" : "", out.string().c_str());
   progress("done");
   return 0;

@@ -18,6 +18,7 @@
 #include <magctl/control/design.hpp>
 #include <magctl/control/observer_controller.hpp>
 #include <magctl/control/pid.hpp>
+#include <magctl/control/repetitive.hpp>
 #include <magctl/control/sliding_mode.hpp>
 #include <magctl/control/super_twisting.hpp>
 #include <magctl/control/variable_gain_smc.hpp>
@@ -188,13 +189,11 @@ struct Metrics {
 
 /// Runs controller `c` on `plant` tracking A sin(2π 50 t) (or `reference` when given); `trace`
 /// (optional) receives every sample.
-template <Plant P, Controller C>
-[[nodiscard]] Result<Metrics> run(P& plant, C& c, int preview, double amplitude, const Rig& rig,
-                                  const std::function<void(const sim::LoopSample<double>&)>& trace = {}) {
+template <Plant P, Controller C, sim::Reference R>
+[[nodiscard]] Result<Metrics> run(P& plant, C& c, int preview, R& reference, double amplitude, double fundamental_hz,
+                                  const Rig& rig, const std::function<void(const sim::LoopSample<double>&)>& trace = {}) {
   const long n = std::lround(rig.duration_s * fs);
-  auto ref = sim::Sine<double>::make({.amplitude = amplitude, .frequency_hz = f_ref, .sample_time = T});
-  if (!ref) return ref.error();
-  sim::MetricOptions<double> mo{.window = sim::from(0.1), .amplitude = amplitude, .fundamental_hz = f_ref,
+  sim::MetricOptions<double> mo{.window = sim::from(0.1), .amplitude = amplitude, .fundamental_hz = fundamental_hz,
                                 .u_limit = u_max};
   auto early = sim::MetricAccumulator<double>::make(mo, T);
   mo.window = sim::last(1.0, rig.duration_s);
@@ -207,9 +206,19 @@ template <Plant P, Controller C>
     (*steady)(s);
     if (trace) trace(s);
   };
-  auto sum = sim::run_closed_loop(plant, c, *ref, loop_options(rig, n, preview), sink);
+  auto sum = sim::run_closed_loop(plant, c, reference, loop_options(rig, n, preview), sink);
   if (!sum) return sum.error();
   return Metrics{early->result(), steady->result(), sum->diverged};
+}
+
+/// Tracking A sin(2π f t).
+template <Plant P, Controller C>
+[[nodiscard]] Result<Metrics> run(P& plant, C& c, int preview, double amplitude, const Rig& rig,
+                                  const std::function<void(const sim::LoopSample<double>&)>& trace = {},
+                                  double hz = f_ref) {
+  auto ref = sim::Sine<double>::make({.amplitude = amplitude, .frequency_hz = hz, .sample_time = T});
+  if (!ref) return ref.error();
+  return run(plant, c, preview, *ref, amplitude, hz, rig, trace);
 }
 
 }  // namespace demo
@@ -321,8 +330,30 @@ struct TunedSmc {
   double lambda = 0, gain = 0, boundary_layer = 0, observer_speed = 0;
 };
 
-/// The boundary-layer law with parameters `x` on the compensated model, behind the inverse.
-[[nodiscard]] inline auto compensated_smc(const Model& sys, const PiInverse& inverse, const TunedSmc& x) {
+/// The period memory of docs/repetitive.md on a 50 Hz reference at 4 kHz (N = 80), learning gain
+/// kr, phase lead m, Q = [1/4, 1/2, 1/4], the reference preview the wrapped controller gets.
+struct Learning {
+  double gain = 0;  ///< kr, in the wrapped controller's output unit per µm
+  int lead = 0;     ///< m, samples
+  double limit = 0; ///< |u_rc| bound
+  double period = fs / f_ref;  ///< N, samples
+};
+template <Controller C>
+[[nodiscard]] auto with_learning(C c, const Learning& l, int preview) {
+  RepetitiveParams<double> p;
+  p.period = l.period;
+  p.gain = l.gain;
+  p.lead = l.lead;
+  p.limit = l.limit;
+  p.preview = preview;
+  return make_repetitive<256>(std::move(c), p);
+}
+
+/// The boundary-layer law with parameters `x` on the compensated model, behind the inverse; with
+/// a period memory in front of the inverse when `learning` is given.
+template <bool Learn = false>
+[[nodiscard]] inline auto compensated_smc(const Model& sys, const PiInverse& inverse, const TunedSmc& x,
+                                          const Learning& learning = {}, int preview = 0) {
   SlidingModeParams<double, SwitchingParams<double>> p;
   p.surface.lambda = x.lambda;
   p.surface.sample_time = T;
@@ -337,13 +368,20 @@ struct TunedSmc {
   // The law's command is a displacement [µm] the inverse turns into volts: its limits are the
   // inverse's range, the volts are limited by the compensator.
   const Limits<double> v_limits{-1e3, 1e3};
-  using Fb = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), v_limits).value())>;
+  using Fb0 = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), v_limits).value())>;
+  using Fb = std::conditional_t<Learn, std::remove_cvref_t<decltype(with_learning(std::declval<Fb0>(), learning, 0).value())>, Fb0>;
   using C = InverseCompensated<Fb, PiInverse>;
   if (!l) return Result<C>(l.error());
   if (!law) return Result<C>(law.error());
   auto fb = observer_based(sys, *l, *law, v_limits);
   if (!fb) return Result<C>(fb.error());
-  return make_inverse_compensated(*fb, inverse, 1.0, command_limits);
+  if constexpr (Learn) {
+    auto rc = with_learning(std::move(*fb), learning, preview);
+    if (!rc) return Result<C>(rc.error());
+    return make_inverse_compensated(std::move(*rc), inverse, 1.0, command_limits);
+  } else {
+    return make_inverse_compensated(std::move(*fb), inverse, 1.0, command_limits);
+  }
 }
 
 }  // namespace demo
