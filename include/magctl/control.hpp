@@ -12,3 +12,5 @@
 #include "magctl/control/super_twisting.hpp"
 #include "magctl/control/switching.hpp"
 #include "magctl/control/variable_gain_smc.hpp"
+#include "magctl/control/compensated.hpp"
+#include "magctl/control/repetitive.hpp"

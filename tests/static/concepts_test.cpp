@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <type_traits>
 
+#include "magctl/control/compensated.hpp"
 #include "magctl/control/control_law.hpp"
 #include "magctl/control/equivalent_control.hpp"
 #include "magctl/control/error_feedback.hpp"
@@ -16,6 +17,7 @@
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/pid.hpp"
 #include "magctl/control/pid_incremental.hpp"
+#include "magctl/control/repetitive.hpp"
 #include "magctl/control/sliding_mode.hpp"
 #include "magctl/control/sliding_surface.hpp"
 #include "magctl/control/super_twisting.hpp"
@@ -28,6 +30,9 @@
 #include "magctl/model/state_space.hpp"
 #include "magctl/model/transfer_function.hpp"
 #include "magctl/observe/luenberger.hpp"
+#include "magctl/sim/jiles_atherton.hpp"
+#include "magctl/sim/prandtl_ishlinskii.hpp"
+#include "magctl/sim/reference.hpp"
 
 using namespace magctl;
 
@@ -174,3 +179,22 @@ TEST_CASE("Every component models its concept in float and double (checked at co
   CHECK(all_components_model_their_concepts<float>());
   CHECK(all_components_model_their_concepts<double>());
 }
+
+// The simulation layer's plants and references, the compensated and learning controllers.
+namespace {
+template <Scalar S>
+constexpr bool sim_models_roles() {
+  static_assert(Plant<sim::JilesAthertonActuator<S>>);
+  static_assert(Plant<sim::PiActuator<S, 8>>);
+  static_assert(sim::Reference<sim::Sine<S>> && sim::Reference<sim::TwoSine<S>> && sim::Reference<sim::Square<S>> &&
+                sim::Reference<sim::Triangle<S>> && sim::Reference<sim::Chirp<S>> && sim::Reference<sim::Prbs<S>> &&
+                sim::Reference<sim::Multisine<S, 4>>);
+  static_assert(Controller<InverseCompensated<Pid<S>, sim::PrandtlIshlinskiiInverse<S, 8>>>);
+  static_assert(Controller<HysteresisFeedforward<Pid<S>, sim::PrandtlIshlinskiiInverse<S, 8>>>);
+  static_assert(Controller<Repetitive<Pid<S>>>);
+  static_assert(Controller<InverseCompensated<Repetitive<Pid<S>>, sim::PrandtlIshlinskiiInverse<S, 8>>>);
+  static_assert(!Plant<sim::Sine<S>> && !sim::Reference<sim::JilesAthertonActuator<S>>);
+  return true;
+}
+static_assert(sim_models_roles<float>() && sim_models_roles<double>());
+}  // namespace
