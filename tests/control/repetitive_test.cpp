@@ -24,43 +24,8 @@
 #include "magctl/observe/pole_placement.hpp"
 #include "support/check.hpp"
 
-// A counting global operator new (every form: plain, array, nothrow, aligned): step(),
-// set_period() and rephase() must not reach it.
-namespace {
-bool counting = false;
-long allocations = 0;
-void* counted(std::size_t n) {
-  if (counting) ++allocations;
-  if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
-  throw std::bad_alloc();
-}
-void* counted_aligned(std::size_t n, std::align_val_t a) {
-  if (counting) ++allocations;
-  const auto al = static_cast<std::size_t>(a);
-  if (void* p = std::aligned_alloc(al, (n + al - 1) / al * al)) return p;
-  throw std::bad_alloc();
-}
-}  // namespace
-void* operator new(std::size_t n) { return counted(n); }
-void* operator new[](std::size_t n) { return counted(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try { return counted(n); } catch (...) { return nullptr; }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  try { return counted(n); } catch (...) { return nullptr; }
-}
-void* operator new(std::size_t n, std::align_val_t a) { return counted_aligned(n, a); }
-void* operator new[](std::size_t n, std::align_val_t a) { return counted_aligned(n, a); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+// step(), set_period() and rephase() must not reach operator new (support/counting_new.hpp).
+#include "support/counting_new.hpp"
 
 using namespace magctl;
 using magctl::test::made;
@@ -429,15 +394,13 @@ TEMPLATE_TEST_CASE("Repetitive: faults freeze learning; the memory stays bounded
 TEMPLATE_TEST_CASE("Repetitive: step, set_period and rephase do not allocate", "[repetitive]", float, double) {
   using S = TestType;
   auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())), {.period = S(80), .gain = S(0.05), .lead = 2}));
-  counting = true;
-  allocations = 0;
+  magctl::test::CountingNew guard;
   S acc = 0;
   for (int k = 0; k < 10000; ++k) acc += rc.step(S(std::sin(k * 0.01)), k == 500 ? S(NAN) : S(0.1));
   (void)rc.set_period(S(85.1));
   rc.rephase(-7);
   for (int k = 0; k < 1000; ++k) acc += rc.step(S(1), S(0));
-  counting = false;
-  CHECK(allocations == 0);
+  CHECK(guard.count() == 0);
   CHECK(std::isfinite(static_cast<double>(acc)));
 }
 

@@ -2,10 +2,10 @@
 // the header's table states; delay, preview, saturation, quantisation, noise, divergence,
 // refused options, and no heap per sample.
 //
-// The heap check replaces every global operator new/delete (plain, nothrow, array, sized) with
-// counting versions armed only around the runs. The runners use inline storage only (the
-// plant is a fixed-size DiscretePlant, the sinks write into spans allocated beforehand), so the
-// count must be 0; a positive control proves the counter fires.
+// The heap check counts every global operator new (support/counting_new.hpp) around the runs.
+// The runners use inline storage only (the plant is a fixed-size DiscretePlant, the sinks write
+// into spans allocated beforehand), so the count must be 0; a positive control proves the
+// counter fires.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -24,58 +24,17 @@
 #include "magctl/sim/closed_loop.hpp"
 #include "magctl/sim/metrics.hpp"
 #include "support/check.hpp"
+#include "support/counting_new.hpp"
 
 using namespace magctl;
 using namespace magctl::sim;
 using magctl::test::made;
 using magctl::test::mentions;
 
-// ---- allocation counter ------------------------------------------------------------------
-namespace {
-bool armed = false;
-std::size_t allocations = 0;
-void* volatile escaped = nullptr;
-
-void* counted_alloc(std::size_t n) {
-  if (armed) ++allocations;
-  void* p = std::malloc(n == 0 ? 1 : n);
-  if (p == nullptr) throw std::bad_alloc();
-  return p;
-}
-}  // namespace
-
-void* operator new(std::size_t n) { return counted_alloc(n); }
-void* operator new[](std::size_t n) { return counted_alloc(n); }
-void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_alloc(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
-  try {
-    return counted_alloc(n);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-
 namespace {
 
-struct Armed {
-  Armed() {
-    allocations = 0;
-    armed = true;
-  }
-  ~Armed() { armed = false; }
-};
+using Armed = magctl::test::CountingNew;
+void* volatile escaped = nullptr;  // the positive control's pointer: no optimiser may elide it
 
 constexpr double dt = 1.0 / 4000;
 
@@ -522,7 +481,7 @@ TEMPLATE_TEST_CASE("run_closed_loop: no heap allocation per sample (Recorder and
   CHECK(ok1);
   CHECK(ok2);
   CHECK(ok3);
-  CHECK(allocations == 0);
+  CHECK(magctl::test::counted_allocations() == 0);
   CHECK(metrics.result().samples == n - 2000);
   // Positive control: the counter sees an allocation made while armed (the pointer escapes
   // into a volatile, so no optimiser may elide the new/delete pair).
@@ -531,5 +490,5 @@ TEMPLATE_TEST_CASE("run_closed_loop: no heap allocation per sample (Recorder and
     std::vector<S> v(10);
     escaped = v.data();
   }
-  CHECK(allocations == 1);
+  CHECK(magctl::test::counted_allocations() == 1);
 }
