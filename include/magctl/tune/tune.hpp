@@ -62,6 +62,8 @@
 #endif
 #include <nlopt.h>
 
+#include "magctl/detail/nlopt_handle.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -392,20 +394,7 @@ double search_objective(unsigned n, const double* z, double* grad, void* data) n
   return NLOPT_LN_SBPLX;
 }
 
-/// Owns an nlopt_opt.
-class Optimiser {
- public:
-  Optimiser(nlopt_algorithm alg, unsigned n) noexcept : opt_(nlopt_create(alg, n)) {}
-  ~Optimiser() {
-    if (opt_ != nullptr) nlopt_destroy(opt_);
-  }
-  Optimiser(const Optimiser&) = delete;
-  Optimiser& operator=(const Optimiser&) = delete;
-  [[nodiscard]] nlopt_opt get() const noexcept { return opt_; }
-
- private:
-  nlopt_opt opt_;
-};
+using Optimiser = magctl::detail::NloptHandle;
 
 }  // namespace detail
 

@@ -17,6 +17,8 @@
 #endif
 #include <nlopt.h>
 
+#include "magctl/detail/nlopt_handle.hpp"
+
 #include <cmath>
 
 #include <Eigen/Core>
@@ -98,19 +100,6 @@ double pem_objective(unsigned n, const double* x, double* grad, void* data) noex
   return NLOPT_LD_LBFGS;
 }
 
-/// Owns an nlopt_opt.
-class NloptHandle {
- public:
-  NloptHandle(nlopt_algorithm alg, unsigned n) noexcept : opt_(nlopt_create(alg, n)) {}
-  ~NloptHandle() {
-    if (opt_ != nullptr) nlopt_destroy(opt_);
-  }
-  NloptHandle(const NloptHandle&) = delete;
-  NloptHandle& operator=(const NloptHandle&) = delete;
-  [[nodiscard]] nlopt_opt get() const noexcept { return opt_; }
-
- private:
-  nlopt_opt opt_;
-};
+using magctl::detail::NloptHandle;
 
 }  // namespace magctl::ident::detail
