@@ -12,6 +12,7 @@
 // 4. run every controller at 15, 20 and 30 µm, 50 Hz, on the actuator with 0.02 µm noise, 16-bit
 //    converters and one sample of computation delay;
 // 5. print one table, write CSV traces and PNG plots (gnuplot) to DIR.
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -96,10 +97,17 @@ int main(int argc, char** argv) {
   std::filesystem::path out = "demo-out";
   int budget = 160;
   bool plots = true;
+  bool fidelity_traces = false;
+  double robust_gain = 0.2, robust_weight = 3, tune_s = 0.6;
+  std::vector<double> robust_amps{10, 20, 30};
+  bool rc_manual = true;
+  double rc_margin = 0.1;
+  int rc_delay = 1;
+  const std::vector<double> rc_gains{0.8, 1.0, 1.2};
   Rig rig;
   int nb = 2, nf = 1, nk = 0, design_delay = 1, cdesign_delay = 1, pi_degree = 3;
   double st_scale = 1;
-  Learning learn_c{0.1, 3, 20}, learn_v{0.03, 3, 2};
+  Learning learn_c{0.2, 3, 20}, learn_v{0.03, 3, 2};
   double pi_volts = 3.8, pi_top = 3.5;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -109,13 +117,24 @@ int main(int argc, char** argv) {
     else if (a == "--st-scale" && i + 1 < argc) st_scale = std::atof(argv[++i]);
     else if (a == "--rc" && i + 4 < argc)
       learn_c.gain = std::atof(argv[++i]), learn_c.lead = std::atoi(argv[++i]), learn_v.gain = std::atof(argv[++i]),
-      learn_v.lead = std::atoi(argv[++i]);
+      learn_v.lead = std::atoi(argv[++i]), rc_manual = true;
+    else if (a == "--rc-design" && i + 2 < argc) rc_margin = std::atof(argv[++i]), rc_delay = std::atoi(argv[++i]), rc_manual = false;
     else if (a == "--pi" && i + 3 < argc) pi_volts = std::atof(argv[++i]), pi_top = std::atof(argv[++i]), pi_degree = std::atoi(argv[++i]);
     else if (a == "--budget" && i + 1 < argc) budget = std::atoi(argv[++i]);
     else if (a == "--no-plot") plots = false;
+    else if (a == "--fidelity-traces") fidelity_traces = true;
+    else if (a == "--robust" && i + 2 < argc) robust_gain = std::atof(argv[++i]), robust_weight = std::atof(argv[++i]);
+    else if (a == "--robust-amps" && i + 1 < argc) {
+      robust_amps.clear();
+      for (char* p = argv[++i]; *p;) {
+        robust_amps.push_back(std::strtod(p, &p));
+        if (*p == ',') ++p;
+        else break;
+      }
+    } else if (a == "--tune-s" && i + 1 < argc) tune_s = std::atof(argv[++i]);
     else if (a == "--quick") budget = 40, rig.duration_s = 1.5;
     else {
-      std::fprintf(stderr, "usage: magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick]\n");
+      std::fprintf(stderr, "usage: magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick] [--fidelity-traces]\n");
       return 2;
     }
   }
@@ -217,15 +236,21 @@ int main(int argc, char** argv) {
   };
   auto make_controller = [&](std::span<const double> x) { return compensated_smc(cid.sys, comp.inverse, from_x(x)); };
   Rig tune_rig = rig;
-  tune_rig.duration_s = 0.6;
+  tune_rig.duration_s = tune_s;
   auto make_ref = [](double a) {
     return [a] { return sim::Sine<double>::make({.amplitude = a, .frequency_hz = f_ref, .sample_time = T}); };
   };
-  using Sc = tune::Scenario<double, decltype(&make_actuator), decltype(make_ref(1.0))>;
+  using Sc = tune::Scenario<double, MakeGainedActuator, decltype(make_ref(1.0))>;
   std::vector<Sc> scenarios;
-  for (double a : mou::reference_amplitudes_um<double>)
-    scenarios.push_back(tune::make_scenario(&make_actuator, make_ref(a), loop_options(tune_rig, 2400, cpreview),
-                                            sim::MetricOptions<double>{.window = sim::from(0.1), .amplitude = a}));
+  const long tune_n = std::lround(tune_rig.duration_s * fs);
+  auto add_scenario = [&](double gain, double a, double w) {
+    scenarios.push_back(tune::make_scenario(MakeGainedActuator{gain}, make_ref(a), loop_options(tune_rig, tune_n, cpreview),
+                                            sim::MetricOptions<double>{.window = sim::from(0.1), .amplitude = a}, w));
+  };
+  for (double a : mou::reference_amplitudes_um<double>) add_scenario(1.0, a, 1.0);
+  if (robust_gain > 0)
+    for (double g : {1 - robust_gain, 1 + robust_gain})
+      for (double a : robust_amps) add_scenario(g, a, robust_weight);
   char what[160];
   std::snprintf(what, sizeof what, "3b. tuning the compensated sliding-mode controller (NLopt Sbplx, %d evaluations)", budget);
   progress(what);
@@ -237,6 +262,24 @@ int main(int argc, char** argv) {
               tuned.start_cost, tuned.cost, tuned.evaluations, best.lambda, best.gain, best.boundary_layer,
               best.observer_speed);
   auto compensated = take("compensated SMC", compensated_smc(cid.sys, comp.inverse, best));
+  // The memories' m and kr from repetitive_design.hpp on the linear learning path (identified
+  // model, the feedback controller's measured response), kr kept stable for the model's gain ±20 %.
+  const auto c_response = impulse_response(take("compensated feedback", compensated_feedback(cid.sys, best)), 400);
+  const auto v_response = impulse_response(bl, 400);
+  auto design_memory = [&](const char* name, const ident::PolyModel<double>& g, const ImpulseResponse& c, const Learning& manual,
+                           double period) {
+    if (rc_manual) {
+      Learning l = manual;
+      l.period = period;
+      return l;
+    }
+    const auto d = take(name, design_learning(g, c, period, manual.limit, rc_gains, rc_margin, rc_delay));
+    std::printf("  memory (%s, N = %.0f): m %d, kr %.3g (nominal alone %.3g); margin %.3f / %.3f / %.3f at gain 0.8 / 1 / 1.2\n",
+                name, period, d.learning.lead, d.learning.gain, d.nominal_gain, d.margins[0], d.margins[1], d.margins[2]);
+    return d.learning;
+  };
+  learn_c = design_memory("tuned SMC + inverse PI", cid.poly, c_response, learn_c, fs / f_ref);
+  learn_v = design_memory("boundary-layer SMC", id.poly, v_response, learn_v, fs / f_ref);
   auto compensated_rc = take("compensated SMC + repetitive", compensated_smc<true>(cid.sys, comp.inverse, best, learn_c, cpreview));
   auto bl_rc = take("boundary-layer SMC + repetitive", with_learning(bl, learn_v, preview));
 
@@ -292,7 +335,19 @@ int main(int argc, char** argv) {
   progress("5. the learning controller on perturbed plants and other references");
   std::printf("\n== 5. Tuned SMC + inverse PI + repetitive, designed on the nominal identified models\n");
   std::printf("%-38s %8s %8s %8s %8s %5s\n", "case", "RMS %", "max %", "steady %", "st.max %", "ok");
+  // With --fidelity-traces each case's samples go to fidelity-<case>.csv.
+  Trace fid_trace;
+  auto fid_sink = [&]() -> std::function<void(const sim::LoopSample<double>&)> {
+    fid_trace.samples.clear();
+    if (!fidelity_traces) return {};
+    return std::ref(fid_trace);
+  };
   auto report = [&](const std::string& name, const Metrics& m) {
+    if (fidelity_traces) {
+      std::string file = "fidelity-";
+      for (char ch : name) file += std::isalnum(static_cast<unsigned char>(ch)) ? ch : '-';
+      fid_trace.write(out / (file + ".csv"));
+    }
     const bool ok = !m.diverged && m.steady.rms_percent <= 1.0;
     if (m.diverged) std::printf("%-38s   diverged\n", name.c_str());
     else std::printf("%-38s %8.2f %8.2f %8.2f %8.2f %5s\n", name.c_str(), m.early.rms_percent, m.early.max_percent,
@@ -317,26 +372,25 @@ int main(int argc, char** argv) {
       auto perturbed = take("perturbed plant", Actuator::make(params));
       char name[96];
       std::snprintf(name, sizeof name, "%s x %.1f", pert.name, f);
-      report(name, take(name, run(perturbed, compensated_rc, cpreview, 20.0, rig)));
+      report(name, take(name, run(perturbed, compensated_rc, cpreview, 20.0, rig, fid_sink())));
     }
   for (double a : {10.0, 40.0}) {
     char name[96];
     std::snprintf(name, sizeof name, "%.0f um at 50 Hz", a);
-    report(name, take(name, run(actuator, compensated_rc, cpreview, a, rig)));
+    report(name, take(name, run(actuator, compensated_rc, cpreview, a, rig, fid_sink())));
   }
   for (double hz : {25.0, 100.0, 200.0}) {
-    Learning l = learn_c;
-    l.period = fs / hz;
+    const Learning l = design_memory("tuned SMC + inverse PI", cid.poly, c_response, learn_c, fs / hz);
     auto c = take("learning controller", compensated_smc<true>(cid.sys, comp.inverse, best, l, cpreview));
     char name[96];
     std::snprintf(name, sizeof name, "20 um at %.0f Hz", hz);
-    report(name, take(name, run(actuator, c, cpreview, 20.0, rig, {}, hz)));
+    report(name, take(name, run(actuator, c, cpreview, 20.0, rig, fid_sink(), hz)));
   }
   {
     // The out-of-round part: a fundamental and its second harmonic, 50 Hz.
     auto two = take("reference", sim::TwoSine<double>::make(
         {.a1 = 16, .f1 = 50, .a2 = 6, .f2 = 100, .phase2_rad = 1.0, .sample_time = T}));
-    report("two harmonics (16 + 6 um, 50 + 100 Hz)", take("two harmonics", run(actuator, compensated_rc, cpreview, two, 0.0, 0.0, rig)));
+    report("two harmonics (16 + 6 um, 50 + 100 Hz)", take("two harmonics", run(actuator, compensated_rc, cpreview, two, 0.0, 0.0, rig, fid_sink())));
   }
   std::printf("traces%s in %s\n", gp ? " and plots" : "", out.string().c_str());
   progress("done");

@@ -19,6 +19,7 @@
 #include <magctl/control/observer_controller.hpp>
 #include <magctl/control/pid.hpp>
 #include <magctl/control/repetitive.hpp>
+#include <magctl/control/repetitive_design.hpp>
 #include <magctl/control/sliding_mode.hpp>
 #include <magctl/control/super_twisting.hpp>
 #include <magctl/control/variable_gain_smc.hpp>
@@ -177,6 +178,27 @@ struct CompensatedActuator {
   void reset() noexcept {
     plant.reset();
     inverse.reset();
+  }
+};
+
+/// The actuator behind an amplifier whose gain is off by `input_gain` (1: nominal): the gain
+/// uncertainty a robust tuning is asked to tolerate, applied to the nominal actuator (a spec, not
+/// knowledge of a particular perturbed plant).
+struct GainedActuator {
+  using scalar_type = double;
+  Actuator plant;
+  double input_gain = 1;
+  double step(double u) noexcept { return plant.step(input_gain * u); }
+  [[nodiscard]] double output() const noexcept { return plant.output(); }
+  void reset() noexcept { plant.reset(); }
+};
+/// Makes a `GainedActuator` (a tuning scenario's plant).
+struct MakeGainedActuator {
+  double input_gain = 1;
+  [[nodiscard]] Result<GainedActuator> operator()() const {
+    auto a = make_actuator();
+    if (!a) return a.error();
+    return GainedActuator{std::move(*a), input_gain};
   }
 };
 
@@ -349,11 +371,9 @@ template <Controller C>
   return make_repetitive<256>(std::move(c), p);
 }
 
-/// The boundary-layer law with parameters `x` on the compensated model, behind the inverse; with
-/// a period memory in front of the inverse when `learning` is given.
-template <bool Learn = false>
-[[nodiscard]] inline auto compensated_smc(const Model& sys, const PiInverse& inverse, const TunedSmc& x,
-                                          const Learning& learning = {}, int preview = 0) {
+/// The boundary-layer law with parameters `x` on the compensated model, its command a
+/// displacement [µm] for the inverse (the feedback part of `compensated_smc`).
+[[nodiscard]] inline auto compensated_feedback(const Model& sys, const TunedSmc& x) {
   SlidingModeParams<double, SwitchingParams<double>> p;
   p.surface.lambda = x.lambda;
   p.surface.sample_time = T;
@@ -368,12 +388,21 @@ template <bool Learn = false>
   // The law's command is a displacement [µm] the inverse turns into volts: its limits are the
   // inverse's range, the volts are limited by the compensator.
   const Limits<double> v_limits{-1e3, 1e3};
-  using Fb0 = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), v_limits).value())>;
-  using Fb = std::conditional_t<Learn, std::remove_cvref_t<decltype(with_learning(std::declval<Fb0>(), learning, 0).value())>, Fb0>;
-  using C = InverseCompensated<Fb, PiInverse>;
+  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), v_limits).value())>;
   if (!l) return Result<C>(l.error());
   if (!law) return Result<C>(law.error());
-  auto fb = observer_based(sys, *l, *law, v_limits);
+  return observer_based(sys, *l, *law, v_limits);
+}
+
+/// The boundary-layer law with parameters `x` on the compensated model, behind the inverse; with
+/// a period memory in front of the inverse when `learning` is given.
+template <bool Learn = false>
+[[nodiscard]] inline auto compensated_smc(const Model& sys, const PiInverse& inverse, const TunedSmc& x,
+                                          const Learning& learning = {}, int preview = 0) {
+  using Fb0 = std::remove_cvref_t<decltype(compensated_feedback(sys, x).value())>;
+  using Fb = std::conditional_t<Learn, std::remove_cvref_t<decltype(with_learning(std::declval<Fb0>(), learning, 0).value())>, Fb0>;
+  using C = InverseCompensated<Fb, PiInverse>;
+  auto fb = compensated_feedback(sys, x);
   if (!fb) return Result<C>(fb.error());
   if constexpr (Learn) {
     auto rc = with_learning(std::move(*fb), learning, preview);
@@ -382,6 +411,76 @@ template <bool Learn = false>
   } else {
     return make_inverse_compensated(std::move(*fb), inverse, 1.0, command_limits);
   }
+}
+
+/// A linear controller's frequency response C(e^{jθ}) from e = r − y to u, from its impulse
+/// response: stepped from reset with r = 0 and y = −ε δ(k), minus its output for y = 0, over ε.
+/// Exact while the controller is linear for that input (the boundary-layer law inside its layer,
+/// no clamp reached) and its response has died out within the taps.
+struct ImpulseResponse {
+  std::vector<double> h;
+  [[nodiscard]] std::complex<double> operator()(double theta) const noexcept {
+    std::complex<double> c = 0;
+    const std::complex<double> zi = std::polar(1.0, -theta);
+    std::complex<double> p = 1;
+    for (double v : h) c += v * p, p *= zi;
+    return c;
+  }
+};
+template <Controller C>
+[[nodiscard]] ImpulseResponse impulse_response(C c, int taps) {
+  constexpr double eps = 1e-3;
+  const auto n = static_cast<std::size_t>(taps);
+  std::vector<double> base(n), h(n);
+  c.reset();
+  for (auto& v : base) v = c.step(0, 0);
+  c.reset();
+  for (int k = 0; k < taps; ++k) h[std::size_t(k)] = (c.step(0, k == 0 ? -eps : 0) - base[std::size_t(k)]) / eps;
+  return {std::move(h)};
+}
+
+/// m and kr of a period memory at the controller's output, from repetitive_design.hpp on the
+/// linear learning path P = G/(1 + G C): G the identified model (µm per unit of the controller's
+/// output), C the feedback controller's response. m is `suggest_repetitive`'s on the nominal G;
+/// kr the largest gain (≤ the nominal suggestion) whose margin 1 − max|Q (1 − kr e^{jωm} P)| is at
+/// least `min_margin` on every G·g, g in `gains` (the gain uncertainty the memory must tolerate).
+struct LearningDesign {
+  Learning learning;
+  double nominal_gain = 0;              ///< kr suggested for the nominal G alone
+  std::vector<double> margins;          ///< at the chosen kr, one per entry of `gains`
+};
+[[nodiscard]] inline Result<LearningDesign> design_learning(const ident::PolyModel<double>& g, const ImpulseResponse& c, double period,
+                                                            double limit, std::span<const double> gains,
+                                                            double min_margin, int extra_delay = 0) {
+  auto plant = [&g, extra_delay](double gain) {
+    return [&g, gain, extra_delay](double theta) noexcept {
+      return gain * std::polar(1.0, -theta * extra_delay) * response(g, theta * fs / (2 * std::numbers::pi));
+    };
+  };
+  const auto q = RepetitiveParams<double>{}.q;
+  RepetitiveDesignOptions<double> o;
+  o.sample_rate_hz = fs;
+  o.grid = 1024;
+  o.min_margin = min_margin;
+  auto s = suggest_repetitive<double, 1>(plant(1.0), c, period, q, o);
+  if (!s) return s.error();
+  LearningDesign d;
+  d.nominal_gain = s->gain;
+  d.learning = Learning{s->gain, s->lead, limit, period};
+  for (double kr = s->gain; kr > 1e-3 * s->gain; kr *= 0.97) {
+    d.margins.clear();
+    bool ok = true;
+    for (double gain : gains) {
+      auto r = analyse_repetitive<double, 1>(learning_path<double>(plant(gain), c), period, kr, s->lead, q, fs, o.grid);
+      if (!r) return r.error();
+      d.margins.push_back(r->margin);
+      ok = ok && r->margin >= min_margin;
+    }
+    d.learning.gain = kr;
+    if (ok) return d;
+  }
+  return make_error(ErrorCode::unstable, "design_learning: no kr keeps margin ", min_margin, " at lead ", s->lead,
+                    " on every gain");
 }
 
 }  // namespace demo
