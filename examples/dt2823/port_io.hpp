@@ -6,7 +6,7 @@
 // | `io.read16(off)`      | `std::uint16_t`: one 16-bit read at base + off, noexcept  |
 // | `io.write16(off, v)`  | one 16-bit write of v at base + off, noexcept        |
 //
-// Offsets are the register offsets of DT2823.md (0x0 … 0xE). A backend is a value; the adapter
+// Offsets are the register offsets of docs/dt2823.md (0x0 … 0xE). A backend is a value; the adapter
 // (dt2823.hpp) holds it. Three backends: `LinuxPortIo` here (ioperm + inw/outw), the register
 // model `SimulatedBoard` (simulated_board.hpp) and `RecordingIo` (recording_io.hpp), which
 // wraps any other and keeps every access.
