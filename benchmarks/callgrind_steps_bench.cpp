@@ -20,6 +20,8 @@
 
 #include "control_cases.hpp"
 
+#include <magctl/control/repetitive.hpp>
+
 namespace bench {
 namespace {
 
@@ -44,6 +46,16 @@ int run(long n) {
   std::printf("%.17g\n", double(sum));
   return 0;
 }
+
+/// The PID of PidCase with a period memory (N = 80, 3-tap Q): against "pid lib", the memory's
+/// own instructions per step.
+template <class S>
+struct RepetitivePid {
+  Repetitive<Pid<S>> rc = make_repetitive<256>(Pid<S>::make(pid_params<S>()).value(),
+                                               RepetitiveParams<S>{.period = S(80), .gain = S(0.05), .lead = 3})
+                              .value();
+  S step(const Sample<S>& s) noexcept { return rc.step(s.r, s.y); }
+};
 
 template <class Case, class S>
 int run_variant(std::string_view variant, long n) {
@@ -72,6 +84,11 @@ int run_case(std::string_view c, std::string_view variant, long n) {
   if (c == "smc") return run_variant<SmcCase<S>, S>(variant, n);
   if (c == "vg_smc") return run_variant<VariableGainCase<S>, S>(variant, n);
   if (c == "super_twisting") return run_variant<SuperTwistingCase<S>, S>(variant, n);
+  if (c == "pid_repetitive") {
+    if (variant == "lib") return run<RepetitivePid<S>, S>(n);
+    std::printf("n/a\n");
+    return 3;
+  }
   if (c == "thesis") return run_variant<ControllerCase<S, false>, S>(variant, n);
   if (c == "thesis_sgn") return run_variant<ControllerCase<S, true>, S>(variant, n);
   if (c == "loop") return run<Loop<S>, S>(n);
@@ -84,7 +101,7 @@ int run_case(std::string_view c, std::string_view variant, long n) {
 
 int main(int argc, char** argv) {
   if (argc == 2 && std::strcmp(argv[1], "--list") == 0) {
-    std::puts("pid\npid_incremental\nobserver\nsmc\nvg_smc\nsuper_twisting\nthesis\nthesis_sgn\nloop");
+    std::puts("pid\npid_repetitive\npid_incremental\nobserver\nsmc\nvg_smc\nsuper_twisting\nthesis\nthesis_sgn\nloop");
     return 0;
   }
   if (argc != 5) {
