@@ -98,11 +98,12 @@ int main(int argc, char** argv) {
   int budget = 160;
   bool plots = true;
   bool fidelity_traces = false;
-  double robust_gain = 0.2, robust_weight = 3, tune_s = 0.6;
+  double robust_gain = 0.3, robust_weight = 3, tune_s = 0.6;
   std::vector<double> robust_amps{10, 20, 30};
   bool rc_manual = true;
   double rc_margin = 0.1;
   int rc_delay = 1;
+  double rc_leak = -1;
   const std::vector<double> rc_gains{0.8, 1.0, 1.2};
   Rig rig;
   int nb = 2, nf = 1, nk = 0, design_delay = 1, cdesign_delay = 1, pi_degree = 3;
@@ -118,6 +119,8 @@ int main(int argc, char** argv) {
     else if (a == "--rc" && i + 4 < argc)
       learn_c.gain = std::atof(argv[++i]), learn_c.lead = std::atoi(argv[++i]), learn_v.gain = std::atof(argv[++i]),
       learn_v.lead = std::atoi(argv[++i]), rc_manual = true;
+    else if (a == "--rc-q0" && i + 1 < argc) learn_c.q0 = std::atof(argv[++i]);
+    else if (a == "--rc-leak" && i + 1 < argc) rc_leak = std::atof(argv[++i]);
     else if (a == "--rc-design" && i + 2 < argc) rc_margin = std::atof(argv[++i]), rc_delay = std::atoi(argv[++i]), rc_manual = false;
     else if (a == "--pi" && i + 3 < argc) pi_volts = std::atof(argv[++i]), pi_top = std::atof(argv[++i]), pi_degree = std::atoi(argv[++i]);
     else if (a == "--budget" && i + 1 < argc) budget = std::atoi(argv[++i]);
@@ -379,8 +382,13 @@ int main(int argc, char** argv) {
     std::snprintf(name, sizeof name, "%.0f um at 50 Hz", a);
     report(name, take(name, run(actuator, compensated_rc, cpreview, a, rig, fid_sink())));
   }
+  const double leak = rc_leak >= 0 ? rc_leak : (1 - learn_c.q0) * (1 - std::cos(2 * std::numbers::pi / learn_c.period));
   for (double hz : {25.0, 100.0, 200.0}) {
-    const Learning l = design_memory("tuned SMC + inverse PI", cid.poly, c_response, learn_c, fs / hz);
+    Learning l = design_memory("tuned SMC + inverse PI", cid.poly, c_response, learn_c, fs / hz);
+    // Q's leakage at the fundamental, 1 − Q(2π/N) = (1 − q0)(1 − cos 2π/N), kept at the 50 Hz
+    // memory's (0.0015): Q = [1/4, 1/2, 1/4] at N = 20 leaks 2.4 % a period, and the memory
+    // settles where that leak balances its learning (2.6 % RMS at 200 Hz).
+    l.q0 = 1 - std::min(0.5, leak / (1 - std::cos(2 * std::numbers::pi / l.period)));
     auto c = take("learning controller", compensated_smc<true>(cid.sys, comp.inverse, best, l, cpreview));
     char name[96];
     std::snprintf(name, sizeof name, "20 um at %.0f Hz", hz);

@@ -359,6 +359,7 @@ struct Learning {
   int lead = 0;     ///< m, samples
   double limit = 0; ///< |u_rc| bound
   double period = fs / f_ref;  ///< N, samples
+  double q0 = 0.5;             ///< Q = [q1, q0, q1], q1 = (1 − q0)/2: 0.5 is [1/4, 1/2, 1/4], 1 is Q = 1
 };
 template <Controller C>
 [[nodiscard]] auto with_learning(C c, const Learning& l, int preview) {
@@ -368,6 +369,7 @@ template <Controller C>
   p.lead = l.lead;
   p.limit = l.limit;
   p.preview = preview;
+  p.q = {l.q0, (1 - l.q0) / 2};
   return make_repetitive<256>(std::move(c), p);
 }
 
