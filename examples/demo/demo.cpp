@@ -91,6 +91,25 @@ bool plot(const std::filesystem::path& csv, const std::filesystem::path& png, co
   return std::system(cmd.c_str()) == 0;
 }
 
+/// The learning path measured: d(k) = a sin(θk) added to the output of `fb` (r = 0), through the
+/// rig's one-sample delay into `plant`, y/d by a DFT over the second half of 8000 samples.
+template <class Fb, class P>
+std::complex<double> measure_path(Fb fb, P plant, double theta, double a) {
+  fb.reset();
+  plant.reset();
+  constexpr int n = 8000;
+  double y = 0, u_prev = 0;
+  std::complex<double> yy = 0, dd = 0;
+  for (int k = 0; k < n; ++k) {
+    const double d = a * std::sin(theta * k);
+    const double u = fb.step(0, y) + d;
+    y = plant.step(u_prev);
+    u_prev = u;
+    if (k >= n / 2) yy += y * std::polar(1.0, -theta * k), dd += d * std::polar(1.0, -theta * k);
+  }
+  return yy / dd;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -100,10 +119,8 @@ int main(int argc, char** argv) {
   bool fidelity_traces = false;
   double robust_gain = 0.3, robust_weight = 3, tune_s = 0.6;
   std::vector<double> robust_amps{10, 20, 30};
-  bool rc_manual = true;
-  double rc_margin = 0.1;
-  int rc_delay = 1;
-  double rc_leak = -1;
+  bool rc_manual = false, rc_measured = true;
+  double rc_margin = 0.01;
   const std::vector<double> rc_gains{0.8, 1.0, 1.2};
   Rig rig;
   int nb = 2, nf = 1, nk = 0, design_delay = 1, cdesign_delay = 1, pi_degree = 3;
@@ -120,8 +137,8 @@ int main(int argc, char** argv) {
       learn_c.gain = std::atof(argv[++i]), learn_c.lead = std::atoi(argv[++i]), learn_v.gain = std::atof(argv[++i]),
       learn_v.lead = std::atoi(argv[++i]), rc_manual = true;
     else if (a == "--rc-q0" && i + 1 < argc) learn_c.q0 = std::atof(argv[++i]);
-    else if (a == "--rc-leak" && i + 1 < argc) rc_leak = std::atof(argv[++i]);
-    else if (a == "--rc-design" && i + 2 < argc) rc_margin = std::atof(argv[++i]), rc_delay = std::atoi(argv[++i]), rc_manual = false;
+    else if (a == "--rc-model") rc_measured = false;
+    else if (a == "--rc-margin" && i + 1 < argc) rc_margin = std::atof(argv[++i]);
     else if (a == "--pi" && i + 3 < argc) pi_volts = std::atof(argv[++i]), pi_top = std::atof(argv[++i]), pi_degree = std::atoi(argv[++i]);
     else if (a == "--budget" && i + 1 < argc) budget = std::atoi(argv[++i]);
     else if (a == "--no-plot") plots = false;
@@ -137,7 +154,7 @@ int main(int argc, char** argv) {
     } else if (a == "--tune-s" && i + 1 < argc) tune_s = std::atof(argv[++i]);
     else if (a == "--quick") budget = 40, rig.duration_s = 1.5;
     else {
-      std::fprintf(stderr, "usage: magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick] [--fidelity-traces]\n");
+      std::fprintf(stderr, "usage: magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick] [--fidelity-traces] [--rc KR M KRV MV] [--rc-margin M] [--rc-model]\n");
       return 2;
     }
   }
@@ -269,20 +286,53 @@ int main(int argc, char** argv) {
   // model, the feedback controller's measured response), kr kept stable for the model's gain ±20 %.
   const auto c_response = impulse_response(take("compensated feedback", compensated_feedback(cid.sys, best)), 400);
   const auto v_response = impulse_response(bl, 400);
-  auto design_memory = [&](const char* name, const ident::PolyModel<double>& g, const ImpulseResponse& c, const Learning& manual,
-                           double period) {
-    if (rc_manual) {
-      Learning l = manual;
-      l.period = period;
+  auto design_memory = [&](const char* name, const std::function<std::complex<double>(double)>& g,
+                           const ImpulseResponse& c, const Learning& manual, double period, double q0,
+                           bool print = true) {
+    Learning l = manual;
+    l.period = period;
+    l.q0 = q0;
+    if (rc_manual) return l;
+    const auto r = design_learning(g, c, l, rc_gains, rc_margin);
+    if (!r) {
+      if (print)
+        std::printf("  memory (%s, N = %.0f): %.*s; kept kr %.3g, m %d\n", name, period, int(r.error().what().size()),
+                  r.error().what().data(), l.gain, l.lead);
       return l;
     }
-    const auto d = take(name, design_learning(g, c, period, manual.limit, rc_gains, rc_margin, rc_delay));
-    std::printf("  memory (%s, N = %.0f): m %d, kr %.3g (nominal alone %.3g); margin %.3f / %.3f / %.3f at gain 0.8 / 1 / 1.2\n",
-                name, period, d.learning.lead, d.learning.gain, d.nominal_gain, d.margins[0], d.margins[1], d.margins[2]);
-    return d.learning;
+    if (print)
+      std::printf("  memory (%s, N = %.0f, q0 %.3f): m %d, kr %.3g (nominal alone %.3g); margin %.3f / %.3f / %.3f at gain 0.8 / 1 / 1.2\n",
+                name, period, q0, r->learning.lead, r->learning.gain, r->nominal_gain, r->margins[0], r->margins[1],
+                r->margins[2]);
+    return r->learning;
   };
-  learn_c = design_memory("tuned SMC + inverse PI", cid.poly, c_response, learn_c, fs / f_ref);
-  learn_v = design_memory("boundary-layer SMC", id.poly, v_response, learn_v, fs / f_ref);
+  // G seen by the memory. The boundary-layer SMC's: the identified model behind the loop's one
+  // sample (u(k) first reaches the y of step k + 1). The compensated SMC's: measured on the rig
+  // (the nominal actuator behind its inverse) by a 2 um sine added to the feedback's output at
+  // 0, 25, ..., 2000 Hz, G = P/(1 − P C); --rc-model takes the identified model instead.
+  auto model_g = [](const ident::PolyModel<double>& m) {
+    return std::function<std::complex<double>(double)>(
+        [&m](double th) { return std::polar(1.0, -th) * response(m, th * fs / (2 * std::numbers::pi)); });
+  };
+  std::function<std::complex<double>(double)> path_g_c = model_g(cid.poly), path_g_v = model_g(id.poly);
+  std::vector<std::complex<double>> g_table;
+  if (rc_measured && !rc_manual) {
+    progress("3c. measuring the memory's learning path (sine injection, 81 frequencies)");
+    auto fb = take("compensated feedback", compensated_feedback(cid.sys, best));
+    CompensatedActuator behind_c{actuator, comp.inverse};
+    for (int h = 0; h <= 80; ++h) {
+      const double th = std::clamp(h * std::numbers::pi / 80, std::numbers::pi / 160, std::numbers::pi - 0.01);
+      const auto p = measure_path(fb, behind_c, th, 2.0);
+      g_table.push_back(p / (1.0 - p * c_response(th)));
+    }
+    path_g_c = [&g_table](double th) {
+      const double x = std::clamp(th / (std::numbers::pi / 80), 0.0, 80.0);
+      const int i = std::min(int(x), 79);
+      return g_table[std::size_t(i)] + (x - i) * (g_table[std::size_t(i + 1)] - g_table[std::size_t(i)]);
+    };
+  }
+  learn_c = design_memory("tuned SMC + inverse PI", path_g_c, c_response, learn_c, fs / f_ref, learn_c.q0);
+  learn_v = design_memory("boundary-layer SMC", path_g_v, v_response, learn_v, fs / f_ref, learn_v.q0);
   auto compensated_rc = take("compensated SMC + repetitive", compensated_smc<true>(cid.sys, comp.inverse, best, learn_c, cpreview));
   auto bl_rc = take("boundary-layer SMC + repetitive", with_learning(bl, learn_v, preview));
 
@@ -382,13 +432,15 @@ int main(int argc, char** argv) {
     std::snprintf(name, sizeof name, "%.0f um at 50 Hz", a);
     report(name, take(name, run(actuator, compensated_rc, cpreview, a, rig, fid_sink())));
   }
-  const double leak = rc_leak >= 0 ? rc_leak : (1 - learn_c.q0) * (1 - std::cos(2 * std::numbers::pi / learn_c.period));
+  // Q's leakage at the fundamental, 1 − Q(2π/N) = (1 − q0)(1 − cos 2π/N), kept at the 50 Hz
+  // memory's (0.0015): Q = [1/4, 1/2, 1/4] at N = 20 leaks 2.4 % a period, and the memory
+  // settles where that leak balances its learning (2.6 % RMS at 200 Hz).
+  const double leak = (1 - learn_c.q0) * (1 - std::cos(2 * std::numbers::pi / learn_c.period));
   for (double hz : {25.0, 100.0, 200.0}) {
-    Learning l = design_memory("tuned SMC + inverse PI", cid.poly, c_response, learn_c, fs / hz);
-    // Q's leakage at the fundamental, 1 − Q(2π/N) = (1 − q0)(1 − cos 2π/N), kept at the 50 Hz
-    // memory's (0.0015): Q = [1/4, 1/2, 1/4] at N = 20 leaks 2.4 % a period, and the memory
-    // settles where that leak balances its learning (2.6 % RMS at 200 Hz).
-    l.q0 = 1 - std::min(0.5, leak / (1 - std::cos(2 * std::numbers::pi / l.period)));
+    const double period = fs / hz;
+    const double q0 = 1 - std::min(0.5, leak / (1 - std::cos(2 * std::numbers::pi / period)));
+    // Q so near 1 leaves the check no margin at π/N: it keeps the 50 Hz memory's kr and m.
+    const Learning l = design_memory("tuned SMC + inverse PI", path_g_c, c_response, learn_c, period, q0, false);
     auto c = take("learning controller", compensated_smc<true>(cid.sys, comp.inverse, best, l, cpreview));
     char name[96];
     std::snprintf(name, sizeof name, "20 um at %.0f Hz", hz);

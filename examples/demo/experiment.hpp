@@ -416,7 +416,7 @@ template <bool Learn = false>
 }
 
 /// A linear controller's frequency response C(e^{jθ}) from e = r − y to u, from its impulse
-/// response: stepped from reset with r = 0 and y = −ε δ(k), minus its output for y = 0, over ε.
+/// response: stepped from reset with r = 0 and y = −ε δ(k − k0), minus its output for y = 0, over ε.
 /// Exact while the controller is linear for that input (the boundary-layer law inside its layer,
 /// no clamp reached) and its response has died out within the taps.
 struct ImpulseResponse {
@@ -432,18 +432,21 @@ struct ImpulseResponse {
 template <Controller C>
 [[nodiscard]] ImpulseResponse impulse_response(C c, int taps) {
   constexpr double eps = 1e-3;
-  const auto n = static_cast<std::size_t>(taps);
+  constexpr int k0 = 8;  // past the first samples after reset (a controller may start from them)
+  const auto n = static_cast<std::size_t>(taps + k0);
   std::vector<double> base(n), h(n);
   c.reset();
   for (auto& v : base) v = c.step(0, 0);
   c.reset();
-  for (int k = 0; k < taps; ++k) h[std::size_t(k)] = (c.step(0, k == 0 ? -eps : 0) - base[std::size_t(k)]) / eps;
+  for (std::size_t k = 0; k < n; ++k) h[k] = (c.step(0, k == std::size_t(k0) ? -eps : 0) - base[k]) / eps;
+  h.erase(h.begin(), h.begin() + k0);
   return {std::move(h)};
 }
 
 /// m and kr of a period memory at the controller's output, from repetitive_design.hpp on the
-/// linear learning path P = G/(1 + G C): G the identified model (µm per unit of the controller's
-/// output), C the feedback controller's response. m is `suggest_repetitive`'s on the nominal G;
+/// linear learning path P = G/(1 + G C): G the plant seen from the controller's output (µm per
+/// unit of it; a model or a measured response), C the feedback controller's response, Q the
+/// memory's own (`memory.q0`). m is `suggest_repetitive`'s on the nominal G;
 /// kr the largest gain (≤ the nominal suggestion) whose margin 1 − max|Q (1 − kr e^{jωm} P)| is at
 /// least `min_margin` on every G·g, g in `gains` (the gain uncertainty the memory must tolerate).
 struct LearningDesign {
@@ -451,15 +454,14 @@ struct LearningDesign {
   double nominal_gain = 0;              ///< kr suggested for the nominal G alone
   std::vector<double> margins;          ///< at the chosen kr, one per entry of `gains`
 };
-[[nodiscard]] inline Result<LearningDesign> design_learning(const ident::PolyModel<double>& g, const ImpulseResponse& c, double period,
-                                                            double limit, std::span<const double> gains,
-                                                            double min_margin, int extra_delay = 0) {
-  auto plant = [&g, extra_delay](double gain) {
-    return [&g, gain, extra_delay](double theta) noexcept {
-      return gain * std::polar(1.0, -theta * extra_delay) * response(g, theta * fs / (2 * std::numbers::pi));
-    };
+[[nodiscard]] inline Result<LearningDesign> design_learning(const std::function<std::complex<double>(double)>& g,
+                                                            const ImpulseResponse& c, const Learning& memory,
+                                                            std::span<const double> gains, double min_margin) {
+  const double period = memory.period;
+  auto plant = [&g](double gain) {
+    return [&g, gain](double theta) noexcept { return gain * g(theta); };
   };
-  const auto q = RepetitiveParams<double>{}.q;
+  const std::array<double, 2> q{memory.q0, (1 - memory.q0) / 2};
   RepetitiveDesignOptions<double> o;
   o.sample_rate_hz = fs;
   o.grid = 1024;
@@ -468,7 +470,9 @@ struct LearningDesign {
   if (!s) return s.error();
   LearningDesign d;
   d.nominal_gain = s->gain;
-  d.learning = Learning{s->gain, s->lead, limit, period};
+  d.learning = memory;
+  d.learning.gain = s->gain;
+  d.learning.lead = s->lead;
   for (double kr = s->gain; kr > 1e-3 * s->gain; kr *= 0.97) {
     d.margins.clear();
     bool ok = true;
