@@ -7,7 +7,9 @@ endif()
 add_executable(magctl-demo demo.cpp)
 target_link_libraries(magctl-demo PRIVATE magctl::nlopt magctl_warnings)
 
-if(MAGCTL_BUILD_TESTS)
+# Not under the sanitizers: at -O0 with ASan the quick demo takes minutes, and every part it runs
+# has its own tests there.
+if(MAGCTL_BUILD_TESTS AND NOT MAGCTL_SANITIZE)
   add_test(NAME demo_runs COMMAND magctl-demo --quick --no-plot --out ${CMAKE_CURRENT_BINARY_DIR}/demo_out)
   set_tests_properties(demo_runs PROPERTIES PASS_REGULAR_EXPRESSION "tuned SMC \\+ inverse PI")
 endif()

@@ -116,7 +116,7 @@ TEST_CASE("check_repetitive: a transfer function and its state-space realisation
   CHECK_FALSE(check_repetitive(tf, c, rc, none).ok());  // no sample rate to name Hz with
 }
 
-TEST_CASE("suggest_repetitive: the largest gain that keeps the margin, and it converges", "[repetitive_design]") {
+TEST_CASE("suggest_repetitive: the largest gain that keeps the margin, and it converges", "[repetitive_design][long]") {
   const auto g = mou::faithful_state_space<double>();
   const auto c = pid_response(loop_pid());
   const std::array<double, 2> q{0.5, 0.25};
