@@ -209,6 +209,35 @@ template <Scalar S>
   return {GaussianNoise<S>::make({o.noise_std, o.seed, 0}).value(), o.adc, o.noise_std > S(0)};
 }
 
+/// The command path u = dac(clamp(c, ±u_limit)); a non-finite command holds the last u.
+template <Scalar S>
+struct ActuatorPath {
+  S u_limit;
+  std::optional<Quantiser<S>> dac;
+  S held = S(0);
+
+  /// u for the command c; raises `non_finite_input` (the held u is returned) or `saturated` in
+  /// `flags` and counts a saturation in `saturated`. True when c was not finite.
+  [[nodiscard]] bool apply(S c, S& u, Fault& flags, std::int64_t& saturated) noexcept {
+    bool held_back = false;
+    if (!is_finite(c)) {
+      u = held;
+      flags |= Fault::non_finite_input;
+      held_back = true;
+    } else {
+      u = c;
+      if (std::abs(u) > u_limit) {
+        u = clamp(u, -u_limit, u_limit);
+        flags |= Fault::saturated;
+        ++saturated;
+      }
+      if (dac) u = (*dac)(u);
+    }
+    held = u;
+    return held_back;
+  }
+};
+
 /// True if y must stop the run.
 template <Scalar S>
 [[nodiscard]] bool diverges(S y, S bound) noexcept {
@@ -250,7 +279,7 @@ template <int MaxDelay = 16, Plant P, Controller C, Reference R, class Sink>
     summary.diverged = true;
     return summary;
   }
-  S u_held = S(0);
+  detail::ActuatorPath<S> actuator{options.u_limit, options.dac};
   const S t_step = options.sample_time;
   for (std::int64_t k = 0; k < options.samples; ++k) {
     int ahead_slot = now_slot + preview;
@@ -262,22 +291,8 @@ template <int MaxDelay = 16, Plant P, Controller C, Reference R, class Sink>
 
     Fault flags = controller.faults();
     const bool controller_fault = flags != Fault::none;
-    bool command_fault = false;
     S u;
-    if (!is_finite(c_delayed)) {
-      u = u_held;
-      flags |= Fault::non_finite_input;
-      command_fault = true;
-    } else {
-      u = c_delayed;
-      if (std::abs(u) > options.u_limit) {
-        u = clamp(u, -options.u_limit, options.u_limit);
-        flags |= Fault::saturated;
-        ++summary.saturated;
-      }
-      if (options.dac) u = (*options.dac)(u);
-    }
-    u_held = u;
+    const bool command_fault = actuator.apply(c_delayed, u, flags, summary.saturated);
     if (controller_fault || command_fault) ++summary.faulted;
 
     const S y_next = static_cast<S>(plant.step(u));
@@ -320,26 +335,13 @@ template <Plant P, Reference R, class Sink>
     summary.diverged = true;
     return summary;
   }
-  S u_held = S(0);
+  detail::ActuatorPath<S> actuator{options.u_limit, options.dac};
   for (std::int64_t k = 0; k < options.samples; ++k) {
     const S v = static_cast<S>(input.step());
     const S m = sensor.measure(y, k);
     Fault flags = Fault::none;
     S u;
-    if (!is_finite(v)) {
-      u = u_held;
-      flags |= Fault::non_finite_input;
-      ++summary.faulted;
-    } else {
-      u = v;
-      if (std::abs(u) > options.u_limit) {
-        u = clamp(u, -options.u_limit, options.u_limit);
-        flags |= Fault::saturated;
-        ++summary.saturated;
-      }
-      if (options.dac) u = (*options.dac)(u);
-    }
-    u_held = u;
+    if (actuator.apply(v, u, flags, summary.saturated)) ++summary.faulted;
     const S y_next = static_cast<S>(plant.step(u));
     sink(LoopSample<S>{static_cast<S>(k) * options.sample_time, v, m, y, u, flags});
     ++summary.samples_run;
