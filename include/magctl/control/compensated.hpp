@@ -78,31 +78,14 @@ template <Scalar S>
 }
 }  // namespace detail
 
-/// u = limit(inverse.step(gain · c.step(r, y))) (see the file comment).
+namespace detail {
+/// What both compensated controllers hold and show: the feedback controller and the inverse by
+/// value, the command limits, the own saturation flag and the last command.
 template <Controller C, HysteresisInverse Inverse>
-  requires std::same_as<typename C::scalar_type, typename Inverse::scalar_type>
-class InverseCompensated {
+class CompensationParts {
  public:
   using scalar_type = typename C::scalar_type;
   using S = scalar_type;
-
-  /// `gain`: the design model's DC gain g (µm/V), finite and nonzero.
-  [[nodiscard]] static Result<InverseCompensated> make(C controller, Inverse inverse, S gain,
-                                                       Limits<S> limits = default_compensation_limits<S>) noexcept {
-    constexpr const char* who = "InverseCompensated";
-    if (!is_finite(gain) || gain == S(0))
-      return make_error(ErrorCode::invalid_argument, who, ": gain = ", gain, " must be finite and nonzero (um/V)");
-    MAGCTL_TRY(detail::check_compensation_limits(who, limits));
-    return InverseCompensated(std::move(controller), std::move(inverse), gain, limits);
-  }
-
-  S step(S r, S y) noexcept {
-    const S v = static_cast<S>(controller_.step(r, y));
-    const S u = static_cast<S>(inverse_.step(gain_ * v));
-    own_ = limits_.contains(u) ? Fault::none : Fault::saturated;
-    u_ = limits_.apply(u);
-    return u_;
-  }
 
   void reset() noexcept(noexcept(std::declval<C&>().reset()) && noexcept(std::declval<Inverse&>().reset())) {
     controller_.reset();
@@ -119,30 +102,71 @@ class InverseCompensated {
     return controller_.horizon();
   }
   [[nodiscard]] S output() const noexcept { return u_; }
-  [[nodiscard]] S gain() const noexcept { return gain_; }
   [[nodiscard]] const Limits<S>& limits() const noexcept { return limits_; }
   [[nodiscard]] const C& controller() const noexcept { return controller_; }
   [[nodiscard]] C& controller() noexcept { return controller_; }
   [[nodiscard]] const Inverse& inverse() const noexcept { return inverse_; }
 
- private:
-  InverseCompensated(C c, Inverse i, S gain, Limits<S> limits) noexcept
-      : controller_(std::move(c)), inverse_(std::move(i)), gain_(gain), limits_(limits) {}
+ protected:
+  CompensationParts(C c, Inverse i, Limits<S> limits) noexcept
+      : controller_(std::move(c)), inverse_(std::move(i)), limits_(limits) {}
+
+  /// Limits u, raising the own flag unless `within` and u is inside the limits.
+  S finish(S u, bool within = true) noexcept {
+    own_ = (within && limits_.contains(u)) ? Fault::none : Fault::saturated;
+    return u_ = limits_.apply(u);
+  }
 
   C controller_;
   Inverse inverse_;
-  S gain_;
   Limits<S> limits_;
   Fault own_ = Fault::none;
   S u_ = 0;
+};
+}  // namespace detail
+
+/// u = limit(inverse.step(g · c.step(r, y))) (see the file comment).
+template <Controller C, HysteresisInverse Inverse>
+  requires std::same_as<typename C::scalar_type, typename Inverse::scalar_type>
+class InverseCompensated : public detail::CompensationParts<C, Inverse> {
+  using Parts = detail::CompensationParts<C, Inverse>;
+
+ public:
+  using typename Parts::scalar_type;
+  using S = scalar_type;
+
+  /// `gain`: the design model's DC gain g (µm/V), finite and nonzero.
+  [[nodiscard]] static Result<InverseCompensated> make(C controller, Inverse inverse, S gain,
+                                                       Limits<S> limits = default_compensation_limits<S>) noexcept {
+    constexpr const char* who = "InverseCompensated";
+    if (!is_finite(gain) || gain == S(0))
+      return make_error(ErrorCode::invalid_argument, who, ": gain = ", gain, " must be finite and nonzero (um/V)");
+    MAGCTL_TRY(detail::check_compensation_limits(who, limits));
+    return InverseCompensated(std::move(controller), std::move(inverse), gain, limits);
+  }
+
+  S step(S r, S y) noexcept {
+    const S v = static_cast<S>(this->controller_.step(r, y));
+    return this->finish(static_cast<S>(this->inverse_.step(gain_ * v)));
+  }
+
+  [[nodiscard]] S gain() const noexcept { return gain_; }
+
+ private:
+  InverseCompensated(C c, Inverse i, S gain, Limits<S> limits) noexcept
+      : Parts(std::move(c), std::move(i), limits), gain_(gain) {}
+
+  S gain_;
 };
 
 /// u = limit(limit(inverse.step(r)) + c.step(r, y)) (see the file comment).
 template <Controller C, HysteresisInverse Inverse>
   requires std::same_as<typename C::scalar_type, typename Inverse::scalar_type>
-class HysteresisFeedforward {
+class HysteresisFeedforward : public detail::CompensationParts<C, Inverse> {
+  using Parts = detail::CompensationParts<C, Inverse>;
+
  public:
-  using scalar_type = typename C::scalar_type;
+  using typename Parts::scalar_type;
   using S = scalar_type;
 
   [[nodiscard]] static Result<HysteresisFeedforward> make(C controller, Inverse inverse,
@@ -152,47 +176,24 @@ class HysteresisFeedforward {
   }
 
   S step(S r, S y) noexcept {
-    const S ff = static_cast<S>(inverse_.step(r));
-    const S feedback = static_cast<S>(controller_.step(r, y));
-    const S ff_limited = limits_.apply(ff);
-    const S u = ff_limited + feedback;
-    own_ = (limits_.contains(ff) && limits_.contains(u)) ? Fault::none : Fault::saturated;
-    feedforward_ = ff_limited;
-    u_ = limits_.apply(u);
-    return u_;
+    const S ff = static_cast<S>(this->inverse_.step(r));
+    const S feedback = static_cast<S>(this->controller_.step(r, y));
+    feedforward_ = this->limits_.apply(ff);
+    return this->finish(feedforward_ + feedback, this->limits_.contains(ff));
   }
 
-  void reset() noexcept(noexcept(std::declval<C&>().reset()) && noexcept(std::declval<Inverse&>().reset())) {
-    controller_.reset();
-    inverse_.reset();
-    own_ = Fault::none;
-    u_ = feedforward_ = S(0);
+  void reset() noexcept(noexcept(std::declval<Parts&>().reset())) {
+    Parts::reset();
+    feedforward_ = S(0);
   }
 
-  [[nodiscard]] Fault faults() const noexcept { return controller_.faults() | inverse_.faults() | own_; }
-  /// The controller's reference look-ahead, if it has one (ObserverController): pass r(k + h).
-  [[nodiscard]] int horizon() const noexcept
-    requires requires(const C& c) { { c.horizon() } -> std::convertible_to<int>; }
-  {
-    return controller_.horizon();
-  }
-  [[nodiscard]] S output() const noexcept { return u_; }
   /// The limited feed-forward term of the last sample, volts.
   [[nodiscard]] S feedforward() const noexcept { return feedforward_; }
-  [[nodiscard]] const Limits<S>& limits() const noexcept { return limits_; }
-  [[nodiscard]] const C& controller() const noexcept { return controller_; }
-  [[nodiscard]] C& controller() noexcept { return controller_; }
-  [[nodiscard]] const Inverse& inverse() const noexcept { return inverse_; }
 
  private:
-  HysteresisFeedforward(C c, Inverse i, Limits<S> limits) noexcept
-      : controller_(std::move(c)), inverse_(std::move(i)), limits_(limits) {}
+  HysteresisFeedforward(C c, Inverse i, Limits<S> limits) noexcept : Parts(std::move(c), std::move(i), limits) {}
 
-  C controller_;
-  Inverse inverse_;
-  Limits<S> limits_;
-  Fault own_ = Fault::none;
-  S u_ = 0, feedforward_ = 0;
+  S feedforward_ = 0;
 };
 
 /// `InverseCompensated::make`, deducing the types.
