@@ -6,7 +6,8 @@
 //     CASE     pid | pid_incremental | observer | smc | vg_smc | super_twisting | thesis |
 //              thesis_sgn | loop   (loop: the harness alone, an empty step)
 //     VARIANT  lib | scalar | dynamic | floor | minimal | dynamic_naive (the last two: thesis*,
-//              observer and thesis* only; exit status 3 where a case has none)
+//              observer and thesis* only; pid_repetitive: lib, and minimal = the memory's
+//              equation written bare, without its guards; exit status 3 where a case has none)
 //     SCALAR   float | double
 //   bench_callgrind_steps --list   prints every CASE
 //
@@ -57,6 +58,30 @@ struct RepetitivePid {
   S step(const Sample<S>& s) noexcept { return rc.step(s.r, s.y); }
 };
 
+/// The same PID and memory equation written bare, as the floor of the formulation: integer
+/// N, the 3-tap Q, lead m, one mirrored ring — no fractional tap, no clamps, no freeze, no
+/// non-finite guard, no preview, no flags. Parameters in memory, as the library's.
+template <class S>
+struct BareRepetitivePid {
+  static constexpr std::uint64_t cap = 128, mask = cap - 1;
+  Pid<S> pid = Pid<S>::make(pid_params<S>()).value();
+  std::uint64_t read_offset = 80 + 1, lead = 3, k = 0;
+  S q0 = S(0.5), q1 = S(0.25), kr = S(0.05);
+  std::array<S, 2 * cap> ring{};
+  S step(const Sample<S>& s) noexcept {
+    const S u_fb = pid.step(s.r, s.y);
+    const S* p = ring.data() + ((k - read_offset) & mask);
+    const S u_rc = q1 * p[0] + q0 * p[1] + q1 * p[2];
+    ring[k & mask] = u_rc;
+    const std::uint64_t slot = (k - lead) & mask;
+    const S v = ring[slot] + kr * (s.r - s.y);
+    ring[slot] = v;
+    ring[slot + cap] = v;
+    ++k;
+    return u_fb + u_rc;
+  }
+};
+
 template <class Case, class S>
 int run_variant(std::string_view variant, long n) {
   if (variant == "lib") return run<typename Case::Lib, S>(n);
@@ -86,6 +111,7 @@ int run_case(std::string_view c, std::string_view variant, long n) {
   if (c == "super_twisting") return run_variant<SuperTwistingCase<S>, S>(variant, n);
   if (c == "pid_repetitive") {
     if (variant == "lib") return run<RepetitivePid<S>, S>(n);
+    if (variant == "minimal") return run<BareRepetitivePid<S>, S>(n);
     std::printf("n/a\n");
     return 3;
   }

@@ -474,6 +474,19 @@ TEST_CASE("Repetitive: with preview p the memory learns r(k) - y(k) from the ref
     largest = std::max(largest, std::abs(ua));
   }
   CHECK(largest > 0.5);  // the memory did learn
+
+  // A preview switched on mid-run: for the next p ticks no r(k) has been received (the caller
+  // now sends r(k + p)), so nothing may be learned — as A fed e = 0 on those ticks.
+  const long t0 = 2 * long(n) + 7;
+  auto a2 = made(make_repetitive<64>(Gain<double>{}, base));
+  auto b2 = made(make_repetitive<64>(Gain<double>{}, base));
+  for (long k = 0; k < 6 * long(n); ++k) {
+    if (k == t0) REQUIRE(b2.set_params(withp).ok());
+    const bool gap = k >= t0 && k < t0 + p;
+    const double ua = a2.step(r(k), gap ? r(k) : y(k));
+    const double ub = b2.step(k < t0 ? r(k) : r(k + p), y(k));
+    REQUIRE(ub == Approx(ua).margin(1e-12));
+  }
   // A preview beyond the reference ring is refused, naming the rule.
   withp.preview = max_repetitive_preview + 1;
   auto bad = make_repetitive<64>(Gain<double>{}, withp);

@@ -37,7 +37,8 @@
 /// "non-causal" taps of Q are samples already stored. One ring of a power-of-two capacity
 /// ≥ MaxPeriod + H + 2 holds s(t) at slot t mod capacity (u_rc(t) provisionally, until e(t + m)
 /// completes it), mirrored one capacity on, so the 2H + 2 taps read contiguous memory from one
-/// masked index: no modulo, no branch for the wrap.
+/// masked index: no modulo, no branch for the wrap, and one SIMD dot product (Eigen) for them.
+/// With a preview p > 0 a ring of the last 16 references gives r(k); without, it is not kept.
 ///
 /// | symbol | meaning                                     | rule                          |
 /// |--------|---------------------------------------------|-------------------------------|
@@ -167,21 +168,25 @@ class Repetitive {
     // u_rc(k) from the stored period around delay N: taps contiguous thanks to the mirror,
     // summed pairwise (a short dependency chain; none of it waits for this sample's inputs).
     const S* p = ring_.data() + ((k - k_.read_offset) & mask);
-    const S acc = tap_sum(p, std::make_index_sequence<taps / 2>{});
+    const S acc = k_.h.dot(Eigen::Map<const Taps>(p));
     const S u_rc = std::min(std::max(acc, k_.low), k_.high);
     // Provisional s(k) = u_rc(k), completed (with its mirror) at tick k + m before any tap reads it.
     ring_[k & mask] = u_rc;
 
     // s(k − m) = u_rc(k − m) + kr e(k), kept within ±limit: nothing is learned further into the
     // limit (anti-windup), nothing while frozen, nothing from a non-finite sample.
-    // r(k): the reference received `preview` ticks ago (the same r when preview = 0).
-    refs_[k & ref_mask] = r;
-    const S r_now = refs_[(k - k_.preview) & ref_mask];
+    // r(k): r itself, or with a preview the reference received `preview` ticks ago (the ring is
+    // kept only then: one predicted branch when there is none).
+    // Before the ring holds r(k), e = y − y: nothing learned (and a non-finite y still flagged).
+    S r_now = r;
+    if (k_.preview != 0) [[unlikely]] {
+      refs_[k & ref_mask] = r;
+      r_now = k >= learn_from_ ? refs_[(k - k_.preview) & ref_mask] : y;
+    }
     const S learn = k_.gain * (r_now - y);  // non-finite for a non-finite r or y (also with kr = 0)
     const std::int64_t run = has(inner_.faults(), Fault::saturated) ? st_.saturated_run + 1 : 0;
     st_.saturated_run = run;
-    const bool learn_now = (std::abs(learn) <= std::numeric_limits<S>::max()) & (run <= freeze_after_) &
-                           (k >= k_.preview);
+    const bool learn_now = (std::abs(learn) <= std::numeric_limits<S>::max()) & (run <= freeze_after_);
     const std::size_t slot = (k - k_.lead) & mask;
     const S next = ring_[slot] + (learn_now ? learn : S(0));
     put(slot, std::min(std::max(next, k_.low), k_.high));
@@ -202,6 +207,9 @@ class Repetitive {
     params_ = params;
     k_ = k.value();
     set_learning(learning_);
+    // A new preview: the reference ring holds no r(k) for the next p ticks (it was not kept, or
+    // held references of another lag): nothing is learned until it does.
+    if (k_.preview != old.preview) learn_from_ = st_.tick + k_.preview;
     // A new lead leaves delays lead' + 1 … lead uncompleted (or completes them twice): refill
     // them from one period earlier, as a new period does.
     if (params.period != old_period || k_.lead != old.lead) remap(old, old_period, old_period / params.period, S(0));
@@ -241,6 +249,7 @@ class Repetitive {
     refs_.fill(S(0));
     st_ = State{};
     last_learn_ = S(0);
+    learn_from_ = k_.preview;
   }
 
   /// The wrapped controller's flags of the last step OR-ed with the memory's
@@ -259,9 +268,10 @@ class Repetitive {
  private:
   static constexpr std::uint64_t mask = capacity - 1;
   static constexpr std::uint64_t ref_mask = max_repetitive_preview;  // ring of 16 references
+  using Taps = Eigen::Matrix<S, static_cast<int>(taps), 1>;  // one SIMD dot product for the taps
 
   struct detail_coeffs {
-    std::array<S, taps> h{};         // h[j] multiplies s(k − D0 − taps + 1 + j): oldest first
+    Taps h = Taps::Zero();           // h[j] multiplies s(k − D0 − taps + 1 + j): oldest first
     std::uint64_t read_offset = 0;   // D0 + taps − 1, D0 = ⌊N⌋ − H
     std::uint64_t lead = 0;
     std::uint64_t preview = 0;
@@ -317,7 +327,7 @@ class Repetitive {
       S v = S(0);
       if (j <= 2 * QHalf) v += (S(1) - f) * p.q[j >= QHalf ? j - QHalf : QHalf - j];
       if (j >= 1) v += f * p.q[j - 1 >= QHalf ? j - 1 - QHalf : QHalf - (j - 1)];
-      k.h[taps - 1 - j] = v;
+      k.h[static_cast<Index>(taps - 1 - j)] = v;
     }
     k.read_offset = static_cast<std::uint64_t>(whole) - QHalf + taps - 1;
     k.lead = static_cast<std::uint64_t>(p.lead);
@@ -327,11 +337,6 @@ class Repetitive {
     k.low = -p.limit;
     k.high = p.limit;
     return k;
-  }
-
-  template <std::size_t... I>
-  [[nodiscard, gnu::always_inline]] S tap_sum(const S* p, std::index_sequence<I...>) const noexcept {
-    return ((k_.h[2 * I] * p[2 * I] + k_.h[2 * I + 1] * p[2 * I + 1]) + ...);
   }
 
   /// Writes slot i and its mirror one capacity on, so that the taps always read contiguous
@@ -378,6 +383,7 @@ class Repetitive {
   bool learning_ = true;
   std::int64_t freeze_after_ = 0;  // learn while saturated_run ≤ this: ⌈N⌉, or −1 when learning is off
   S last_learn_ = 0;
+  std::uint64_t learn_from_ = 0;  // with a preview p: the first tick whose r(k) the ring holds
 };
 
 /// `Repetitive<C>::make` with the template arguments deduced from the controller.
