@@ -12,6 +12,9 @@ if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
   # In-process tests: the parser's refusals, the runs against analytic values.
   add_executable(test_examples_sim scenario_test.cpp sim_app_test.cpp)
   target_link_libraries(test_examples_sim PRIVATE magctl_catch_main magctl::io magctl_warnings)
+  # support/counting_new.hpp (the no-heap check) and the shipped scenarios the tests start from.
+  target_include_directories(test_examples_sim PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(test_examples_sim PRIVATE MAGCTL_SIM_SCENARIOS="${CMAKE_CURRENT_SOURCE_DIR}/scenarios")
   add_test(NAME test_examples_sim COMMAND test_examples_sim)
   set_tests_properties(test_examples_sim PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 

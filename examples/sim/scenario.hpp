@@ -106,9 +106,19 @@ struct ControllerSpec {
   ModelSpec model;
 };
 
+/// "fit": true — the sweep the PI model is fitted to, and the model's structure.
+struct PiFitSpec {
+  std::optional<double> amplitude_v;                  ///< the sweep's first amplitude; none: saturation_v, else 4 V
+  int operators = 16;                                 ///< plays, thresholds j · amplitude / operators
+  int degree = 3;                                     ///< the output polynomial's degree (1: classical PI)
+  double frequency_hz = 5;                            ///< the sweep's frequency
+  double duration_s = 3;                              ///< the sweep's length (amplitude down to 10 %)
+};
+
 struct CompensationSpec {
   CompensationType type = CompensationType::none;
   bool fit = false;                                   ///< quasi-static fit from the plant
+  PiFitSpec fitting;                                  ///< used when fit
   std::vector<double> thresholds, weights;
   double linear_weight = 0;
   std::vector<double> polynomial;
@@ -144,6 +154,9 @@ inline constexpr int max_delay_samples = 16;
 inline constexpr int max_preview_samples = 8;
 inline constexpr int max_pi_operators = 32;
 inline constexpr std::int64_t max_samples = 100'000'000;
+/// The fit's record: Φ holds (operators + 1) doubles per sample (26 MB at 32 plays).
+inline constexpr std::int64_t max_fit_samples = 100'000;
+inline constexpr double default_fit_amplitude_v = 4;
 
 // ---------------------------------------------------------------------------------------------
 // The parser
@@ -615,11 +628,35 @@ inline CompensationSpec parse_compensation(const nlohmann::json& j) {
         fail(o.at("weights"), "must hold as many numbers as /compensation/thresholds (" + std::to_string(c.thresholds.size()) + ")");
       number(o, "linear_weight", c.linear_weight, Rule::any);
       if (const auto* poly = o.get("polynomial")) c.polynomial = as_numbers(*poly, o.at("polynomial"), Rule::any, 1, 6);
+    } else {
+      PiFitSpec& f = c.fitting;
+      if (const auto* a = o.get("fit_amplitude_v")) f.amplitude_v = as_number(*a, o.at("fit_amplitude_v"), Rule::positive);
+      integer(o, "operators", f.operators, 1, max_pi_operators);
+      integer(o, "degree", f.degree, 1, 5);
+      number(o, "fit_frequency_hz", f.frequency_hz, Rule::positive);
+      number(o, "fit_duration_s", f.duration_s, Rule::positive);
     }
     number(o, "gain", c.gain, Rule::positive);
   }
   o.finish();
   return c;
+}
+
+/// The sweep against the scenario: below Nyquist, within the command limit, long enough for the
+/// unknowns and short enough for the fit's memory.
+inline void check_fit(const Scenario& s) {
+  const PiFitSpec& f = s.compensation.fitting;
+  const double nyquist = s.sample_rate_hz / 2;
+  if (!(f.frequency_hz < nyquist))
+    fail("/compensation/fit_frequency_hz", show(f.frequency_hz) + " Hz is not below the Nyquist frequency " +
+                                               show(nyquist) + " Hz (sample_rate_hz / 2)");
+  if (f.amplitude_v && *f.amplitude_v > s.saturation_v)
+    fail("/compensation/fit_amplitude_v", show(*f.amplitude_v) + " V exceeds saturation_v (" + show(s.saturation_v) + " V)");
+  const double n = std::round(f.duration_s * s.sample_rate_hz);
+  const double unknowns = f.operators + f.degree + 1;
+  if (!(n > unknowns) || n > double(max_fit_samples))
+    fail("/compensation/fit_duration_s", "fit_duration_s · sample_rate_hz must be " + show(unknowns + 1) + " to " +
+                                             std::to_string(max_fit_samples) + " samples (got " + show(n) + ")");
 }
 
 inline std::vector<WindowSpec> parse_windows(const nlohmann::json& j, double duration) {
@@ -709,6 +746,7 @@ inline Scenario parse_document(const nlohmann::json& doc) {
   if (s.compensation.type == CompensationType::inverse_pi && s.compensation.fit &&
       s.plant.type != PlantType::prandtl_ishlinskii && s.plant.type != PlantType::jiles_atherton)
     fail("/compensation/fit", "a quasi-static fit needs a hysteretic plant (jiles_atherton or prandtl_ishlinskii)");
+  if (s.compensation.fit) check_fit(s);
   if (const auto* m = o.get("metrics")) {
     s.windows = parse_windows(*m, s.duration_s);
   } else {

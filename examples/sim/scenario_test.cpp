@@ -17,6 +17,7 @@ std::string scenario_text(const std::string& plant, const std::string& reference
 }
 const std::string ok_plant = R"({"type": "preset"})";
 const std::string ok_ref = R"({"type": "sine", "amplitude_um": 20, "frequency_hz": 50})";
+const std::string pi_plant = R"({"type": "prandtl_ishlinskii", "thresholds": [0, 1], "weights": [1, 0.5]})";
 
 struct Malformed {
   std::string what;
@@ -103,6 +104,38 @@ TEST_CASE("scenario: malformed files are refused with the key named") {
        "/controller/gain_max: must be ≥ gain_min"},
       {"compensation fit on a linear plant", scenario_text(ok_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true})"),
        "/compensation/fit: a quasi-static fit needs a hysteretic plant"},
+      {"fit: thresholds beside fit", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "thresholds": [0]})"),
+       "/compensation/thresholds: unknown key; expected one of type, fit, fit_amplitude_v, operators, degree"},
+      {"fit: a fit key without fit", scenario_text(pi_plant, ok_ref,
+                                                   R"(, "compensation": {"type": "inverse_pi", "thresholds": [0], "weights": [1], "operators": 4})"),
+       "/compensation/operators: unknown key"},
+      {"fit: not a boolean", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": "yes"})"),
+       "/compensation/fit: must be true or false, not a string"},
+      {"fit: amplitude not positive", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "fit_amplitude_v": -1})"),
+       "/compensation/fit_amplitude_v: must be a finite number > 0 (got -1)"},
+      {"fit: amplitude beyond the limit",
+       scenario_text(pi_plant, ok_ref, R"(, "saturation_v": 4, "compensation": {"type": "inverse_pi", "fit": true, "fit_amplitude_v": 5})"),
+       "/compensation/fit_amplitude_v: 5 V exceeds saturation_v (4 V)"},
+      {"fit: too many operators", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "operators": 33})"),
+       "/compensation/operators: must be an integer in [1, 32] (got 33)"},
+      {"fit: fractional operators", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "operators": 2.5})"),
+       "/compensation/operators: must be an integer in [1, 32] (got 2.5)"},
+      {"fit: degree 6", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "degree": 6})"),
+       "/compensation/degree: must be an integer in [1, 5] (got 6)"},
+      {"fit: degree 0", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "degree": 0})"),
+       "/compensation/degree: must be an integer in [1, 5] (got 0)"},
+      {"fit: frequency above Nyquist",
+       scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "fit_frequency_hz": 2000})"),
+       "/compensation/fit_frequency_hz: 2000 Hz is not below the Nyquist frequency 2000 Hz"},
+      {"fit: frequency a string", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "fit_frequency_hz": "5"})"),
+       "/compensation/fit_frequency_hz: must be a finite number > 0, not a string"},
+      {"fit: duration zero", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "fit_duration_s": 0})"),
+       "/compensation/fit_duration_s: must be a finite number > 0 (got 0)"},
+      {"fit: record too long", scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "fit_duration_s": 30})"),
+       "/compensation/fit_duration_s: fit_duration_s · sample_rate_hz must be 21 to 100000 samples (got 120000)"},
+      {"fit: record too short for the unknowns",
+       scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true, "fit_duration_s": 0.001})"),
+       "/compensation/fit_duration_s: fit_duration_s · sample_rate_hz must be 21 to 100000 samples (got 4)"},
       {"metrics window too long", scenario_text(ok_plant, ok_ref, R"(, "metrics": [{"last_s": 2}])"),
        "/metrics/0/last_s: 2 s is longer than duration_s (0.5 s)"},
       {"metrics window both forms", scenario_text(ok_plant, ok_ref, R"(, "metrics": [{"last_s": 0.1, "from_s": 0}])"),
@@ -172,4 +205,26 @@ TEST_CASE("scenario: every documented key is read") {
   REQUIRE(s->windows.size() == 2);
   CHECK(s->windows[0].to_s == 0.5);
   CHECK(s->windows[1].from_s == 0.75);
+}
+
+TEST_CASE("scenario: a fitted compensation gets the documented defaults and reads its keys") {
+  const auto d = parse_scenario(scenario_text(pi_plant, ok_ref, R"(, "compensation": {"type": "inverse_pi", "fit": true})"));
+  REQUIRE(d.ok());
+  CHECK(d->compensation.fit);
+  CHECK_FALSE(d->compensation.fitting.amplitude_v.has_value());  // saturation_v, else 4 V, at run time
+  CHECK(d->compensation.fitting.operators == 16);
+  CHECK(d->compensation.fitting.degree == 3);
+  CHECK(d->compensation.fitting.frequency_hz == 5);
+  CHECK(d->compensation.fitting.duration_s == 3);
+  CHECK(d->compensation.gain == 1);
+  const auto s = parse_scenario(scenario_text(R"({"type": "jiles_atherton"})", ok_ref, R"(, "saturation_v": 4,
+    "compensation": {"type": "inverse_pi", "fit": true, "fit_amplitude_v": 3.5, "operators": 32, "degree": 1,
+                     "fit_frequency_hz": 2, "fit_duration_s": 5, "gain": 10})"));
+  REQUIRE(s.ok());
+  CHECK(s->compensation.fitting.amplitude_v == 3.5);
+  CHECK(s->compensation.fitting.operators == 32);
+  CHECK(s->compensation.fitting.degree == 1);
+  CHECK(s->compensation.fitting.frequency_hz == 2);
+  CHECK(s->compensation.fitting.duration_s == 5);
+  CHECK(s->compensation.gain == 10);
 }

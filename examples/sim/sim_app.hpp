@@ -16,6 +16,7 @@
 /// visited once per run, and the hysteresis compensation wraps the chosen one behind one more
 /// virtual call (`ErasedController`), adding one type rather than one per law.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <complex>
 #include <cstdint>
@@ -59,6 +60,7 @@
 #include "magctl/sim/jiles_atherton.hpp"
 #include "magctl/sim/metrics.hpp"
 #include "magctl/sim/noise.hpp"
+#include "magctl/sim/pi_fit.hpp"
 #include "magctl/sim/prandtl_ishlinskii.hpp"
 #include "magctl/sim/quantiser.hpp"
 #include "magctl/sim/reference.hpp"
@@ -491,10 +493,13 @@ struct BuiltController {
   bool model_based = false;
 };
 
-[[nodiscard]] inline Result<BuiltController> build_controller(const Scenario& s, const std::optional<DesignModel>& plant_model) {
+/// `output_limit`: the PID's and the observer-based controllers' |output| bound — saturation_v,
+/// or behind a compensation the bound of v that keeps g·v within the actuator's reach.
+[[nodiscard]] inline Result<BuiltController> build_controller(const Scenario& s, const std::optional<DesignModel>& plant_model,
+                                                              S output_limit) {
   const S t = S(1) / s.sample_rate_hz;
   const ControllerSpec& c = s.controller;
-  const Limits<S> limits{-s.saturation_v, s.saturation_v};
+  const Limits<S> limits{-output_limit, output_limit};
   BuiltController out;
   const auto design_model = [&]() -> Result<DesignModel> {
     if (!c.model.from_plant) return detail::realise_tf("/controller/model", c.model.tf, t);
@@ -586,6 +591,14 @@ struct BuiltController {
 // ---------------------------------------------------------------------------------------------
 // One run
 
+/// "fit": true — the sweep the inverse was fitted to and how well the model reproduces it.
+struct PiFitReport {
+  double amplitude_v = 0, frequency_hz = 0, duration_s = 0;
+  int operators = 0, degree = 0, iterations = 0;
+  double rms_error = 0;    ///< RMS of y − PI(u) over the sweep, µm
+  double rms_percent = 0;  ///< 100 · rms_error / half the sweep's output range
+};
+
 struct WindowMetrics {
   WindowSpec window;
   sim::TrackingMetrics<S> metrics;
@@ -598,6 +611,7 @@ struct SimResult {
   int preview = 0;
   S amplitude = 0;  ///< the reference's amplitude the percentages are of
   std::vector<WindowMetrics> windows;
+  std::optional<PiFitReport> fit;  ///< "fit": true: the fitted compensation's figures
 };
 
 /// The amplitude the percentages are of: A of a sine, square, triangle, chirp or PRBS, a1 + a2
@@ -612,30 +626,6 @@ struct SimResult {
     }
     default: return r.amplitude_um;
   }
-}
-
-/// u = limit(inverse(g · c(r, y))) with the file's PI inverse (control/compensated.hpp),
-/// limited to ±saturation_v.
-[[nodiscard]] inline Result<AnyController> compensate(const Scenario& s, AnyController controller) {
-  const CompensationSpec& c = s.compensation;
-  typename PiInverse::Params p;
-  p.operators = static_cast<int>(c.thresholds.size());
-  for (std::size_t j = 0; j < c.thresholds.size(); ++j) {
-    p.thresholds[j] = c.thresholds[j];
-    p.weights[j] = c.weights[j];
-  }
-  p.linear_weight = c.linear_weight;
-  if (!c.polynomial.empty()) {
-    p.output_polynomial = {};
-    for (std::size_t i = 0; i < c.polynomial.size(); ++i) p.output_polynomial[i] = c.polynomial[i];
-  }
-  auto inverse = PiInverse::make(p);
-  if (!inverse) return detail::at("/compensation", inverse.error());
-  ErasedController inner = std::visit([](auto& k) { return ErasedController::of(std::move(k)); }, controller);
-  auto made = CompensatedController::make(std::move(inner), std::move(*inverse), c.gain,
-                                          Limits<S>{-s.saturation_v, s.saturation_v});
-  if (!made) return detail::at("/compensation", made.error());
-  return AnyController(std::in_place_type<CompensatedController>, std::move(*made));
 }
 
 /// "preview_samples": "auto" — the lag from a command to the true output that the design model
@@ -669,19 +659,152 @@ struct SimResult {
   return o;
 }
 
+/// The PI model written in the file ("fit" absent or false).
+[[nodiscard]] inline typename PiInverse::Params file_inverse(const CompensationSpec& c) {
+  typename PiInverse::Params p;
+  p.operators = static_cast<int>(c.thresholds.size());
+  for (std::size_t j = 0; j < c.thresholds.size(); ++j) {
+    p.thresholds[j] = c.thresholds[j];
+    p.weights[j] = c.weights[j];
+  }
+  p.linear_weight = c.linear_weight;
+  if (!c.polynomial.empty()) {
+    p.output_polynomial = {};
+    for (std::size_t i = 0; i < c.polynomial.size(); ++i) p.output_polynomial[i] = c.polynomial[i];
+  }
+  return p;
+}
+
+/// The fit's excitation: u(k) = A (1 − 0.9 t/D) sin(2π f t), t = kT — a sine whose amplitude
+/// falls linearly from A to A/10 over D, so each half period turns inside the last one (the
+/// nested minor loops the plays' weights are read from).
+class FitSweep {
+ public:
+  using scalar_type = S;
+  FitSweep(const PiFitSpec& f, S amplitude, S sample_time) noexcept
+      : amplitude_(amplitude), omega_t_(2 * std::numbers::pi * f.frequency_hz * sample_time),
+        decay_per_sample_(S(0.9) * sample_time / f.duration_s) {}
+  S step() noexcept {
+    const S k = static_cast<S>(k_++);
+    return amplitude_ * (1 - decay_per_sample_ * k) * std::sin(omega_t_ * k);
+  }
+  void reset() noexcept { k_ = 0; }
+
+ private:
+  S amplitude_, omega_t_, decay_per_sample_;
+  std::int64_t k_ = 0;
+};
+
+/// The fitted PI model and its report.
+struct FittedInverse {
+  typename PiInverse::Params params;
+  PiFitReport report;
+};
+
+/// "fit": true (docs/scenarios.md): records the plant at rest under the sweep through the
+/// scenario's noise and A/D (no D/A, delay or limit: the sweep is the amplifier's voltage),
+/// pairs u(k) with the measurement y(k + 1) it first moves, and fits a modified PI model with
+/// thresholds r_j = j·A/n, j = 0 … n − 1, by sim/pi_fit.hpp (NNLS weights, the output polynomial
+/// by alternation) — the demo's procedure (examples/demo/experiment.hpp). Offline: allocates the
+/// record and the fit's matrices; the plant is left reset.
+[[nodiscard]] inline Result<FittedInverse> fit_inverse(const Scenario& s, AnyPlant& plant) {
+  const PiFitSpec& f = s.compensation.fitting;
+  const S t = S(1) / s.sample_rate_hz;
+  const S amplitude = f.amplitude_v.value_or(std::isfinite(s.saturation_v) ? s.saturation_v : default_fit_amplitude_v);
+  const auto n = static_cast<std::int64_t>(std::round(f.duration_s * s.sample_rate_hz));
+  auto options = loop_options(s, 0);
+  if (!options) return options.error();
+  options->samples = n + 1;
+  options->delay = 0;
+  options->dac.reset();
+  options->u_limit = std::numeric_limits<S>::infinity();
+  std::vector<S> u(static_cast<std::size_t>(n + 1)), y(static_cast<std::size_t>(n + 1));
+  sim::Recorder<S> rec;
+  rec.r = u;
+  rec.y_measured = y;
+  FitSweep sweep(f, amplitude, t);
+  auto run = sim::run_open_loop(plant, sweep, *options, rec);
+  if (!run) return detail::at("/compensation/fit", run.error());
+  if (run->diverged) return make_error(ErrorCode::invalid_argument, "/compensation/fit: the plant diverged under the sweep");
+  plant.reset();
+
+  std::array<S, max_pi_operators> thresholds{};
+  for (int j = 0; j < f.operators; ++j) thresholds[std::size_t(j)] = amplitude * S(j) / S(f.operators);
+  const std::span<const S> us(u.data(), std::size_t(n)), ys(y.data() + 1, std::size_t(n));
+  auto fit = sim::fit_prandtl_ishlinskii<S, max_pi_operators>(
+      us, ys, std::span<const S>(thresholds.data(), std::size_t(f.operators)), {.polynomial_degree = f.degree});
+  if (!fit) return detail::at("/compensation/fit", fit.error());
+  FittedInverse out;
+  out.params = fit->params;
+  out.report = {.amplitude_v = amplitude,
+                .frequency_hz = f.frequency_hz,
+                .duration_s = f.duration_s,
+                .operators = f.operators,
+                .degree = f.degree,
+                .iterations = fit->iterations,
+                .rms_error = fit->rms_error,
+                .rms_percent = fit->rms_percent};
+  return out;
+}
+
+/// How far the compensated actuator reaches within ±saturation_v, by the PI model of `p`: the
+/// largest |PI(u)| over u = 0 → +U → −U → +U from rest (the initial loading curve's ends and the
+/// major loop's tips). Behind the inverse the controller's output v is a displacement over g, not
+/// volts, so its limit is this over g (infinite without saturation_v); the command itself is
+/// still clamped to ±saturation_v after the inverse.
+[[nodiscard]] inline Result<S> compensated_reach(const Scenario& s, const typename PiInverse::Params& p) {
+  if (!std::isfinite(s.saturation_v)) return std::numeric_limits<S>::infinity();
+  auto model = sim::PrandtlIshlinskii<S, max_pi_operators>::make(p);
+  if (!model) return detail::at(s.compensation.fit ? "/compensation/fit" : "/compensation", model.error());
+  S reach = 0;
+  for (const S u : {s.saturation_v, -s.saturation_v, s.saturation_v}) reach = std::max(reach, std::abs(model->step(u)));
+  if (!(reach > 0) || !std::isfinite(reach))
+    return make_error(ErrorCode::invalid_argument, s.compensation.fit ? "/compensation/fit" : "/compensation",
+                      ": the PI model reaches ", reach, " within ±saturation_v: no displacement to command");
+  return reach;
+}
+
+/// u = limit(inverse(g · c(r, y))) with the PI inverse of `p` (control/compensated.hpp),
+/// limited to ±saturation_v.
+[[nodiscard]] inline Result<AnyController> compensate(const Scenario& s, AnyController controller,
+                                                      const typename PiInverse::Params& p) {
+  const CompensationSpec& c = s.compensation;
+  auto inverse = PiInverse::make(p);
+  if (!inverse) return detail::at(c.fit ? "/compensation/fit" : "/compensation", inverse.error());
+  ErasedController inner = std::visit([](auto& k) { return ErasedController::of(std::move(k)); }, controller);
+  auto made = CompensatedController::make(std::move(inner), std::move(*inverse), c.gain,
+                                          Limits<S>{-s.saturation_v, s.saturation_v});
+  if (!made) return detail::at("/compensation", made.error());
+  return AnyController(std::in_place_type<CompensatedController>, std::move(*made));
+}
+
 /// Builds and runs the scenario and measures every window (errors name the JSON pointer).
 [[nodiscard]] inline Result<SimResult> simulate(const Scenario& s) {
-  if (s.compensation.type == CompensationType::inverse_pi && s.compensation.fit)
-    return make_error(ErrorCode::invalid_argument,
-                      "/compensation/fit: the quasi-static fit is not built into this magctl-sim yet; give the PI parameters");
   auto plant = build_plant(s);
   if (!plant) return plant.error();
   auto ref = build_reference(s);
   if (!ref) return ref.error();
-  auto ctl = build_controller(s, plant->model);
+  std::optional<PiFitReport> fit_report;
+  typename PiInverse::Params params;
+  S output_limit = s.saturation_v;
+  const bool is_compensated = s.compensation.type == CompensationType::inverse_pi;
+  if (is_compensated) {
+    if (s.compensation.fit) {
+      auto fitted = fit_inverse(s, plant->plant);
+      if (!fitted) return fitted.error();
+      params = fitted->params;
+      fit_report = fitted->report;
+    } else {
+      params = file_inverse(s.compensation);
+    }
+    auto reach = compensated_reach(s, params);
+    if (!reach) return reach.error();
+    output_limit = *reach / s.compensation.gain;
+  }
+  auto ctl = build_controller(s, plant->model, output_limit);
   if (!ctl) return ctl.error();
-  if (s.compensation.type == CompensationType::inverse_pi) {
-    auto compensated = compensate(s, std::move(ctl->controller));
+  if (is_compensated) {
+    auto compensated = compensate(s, std::move(ctl->controller), params);
     if (!compensated) return compensated.error();
     ctl->controller = std::move(*compensated);
   }
@@ -689,6 +812,7 @@ struct SimResult {
   if (!options) return options.error();
 
   SimResult res;
+  res.fit = fit_report;
   res.preview = options->preview;
   const std::size_t n = static_cast<std::size_t>(s.samples);
   res.t.resize(n);
@@ -749,6 +873,13 @@ inline void print_table(const Scenario& s, const SimResult& r, std::ostream& out
   if (r.summary.diverged)
     out << "DIVERGED after " << r.summary.samples_run << " samples (t = "
         << detail::fmt(double(r.summary.samples_run) / s.sample_rate_hz) << " s)\n";
+  if (r.fit) {
+    const PiFitReport& f = *r.fit;
+    out << "compensation: inverse of a PI model (" << f.operators << " plays, output polynomial degree " << f.degree
+        << ") fitted to a " << detail::fmt(f.frequency_hz) << " Hz sweep from " << detail::fmt(f.amplitude_v) << " V to "
+        << detail::fmt(0.1 * f.amplitude_v) << " V over " << detail::fmt(f.duration_s) << " s: fit RMS "
+        << detail::fmt(f.rms_error) << " um (" << detail::fmt(f.rms_percent) << " % of half the range)\n";
+  }
   char line[512];
   std::snprintf(line, sizeof line, "%-22s %9s %9s %8s %8s %9s %8s %10s %8s %9s\n", "window", "RMS[um]", "max[um]",
                 "RMS[%]", "max[%]", "u_RMS[V]", "sat[%]", "TV(u)[V]", "gain", "phase[deg]");
@@ -778,6 +909,12 @@ inline nlohmann::json to_json(const Scenario& s, const SimResult& r) {
   j["saturated_samples"] = r.summary.saturated;
   j["faulted_samples"] = r.summary.faulted;
   const auto num = [](double v) -> nlohmann::json { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  if (r.fit) {
+    const PiFitReport& f = *r.fit;
+    j["fit"] = {{"amplitude_v", f.amplitude_v}, {"frequency_hz", f.frequency_hz},  {"duration_s", f.duration_s},
+                {"operators", f.operators},     {"degree", f.degree},              {"iterations", f.iterations},
+                {"rms_error_um", num(f.rms_error)}, {"rms_percent", num(f.rms_percent)}};
+  }
   nlohmann::json ws = nlohmann::json::array();
   for (const auto& w : r.windows) {
     const auto& m = w.metrics;

@@ -1,6 +1,7 @@
 // magctl-sim against independent computations: the open-loop error of a linear plant from its
 // frequency response, the gain perturbation, the trace's shape, --json against the table, and
-// the refusals of the command line (exit 2, nothing written).
+// the refusals of the command line (exit 2, nothing written); the fitted compensation against
+// the bound its own fit error sets, and its run without the heap (support/counting_new.hpp).
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -16,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sim_app.hpp"
+#include "support/counting_new.hpp"
 
 using namespace magctl::sim_tool;
 namespace fs = std::filesystem;
@@ -276,4 +278,159 @@ TEST_CASE("sim: the PI inverse in series with its own PI plant leaves only the r
   const auto peak = [](const std::vector<double>& y) { return *std::max_element(y.begin() + 400, y.end()); };
   CHECK(peak(rp->y_true) == Approx(4.4).epsilon(1e-9));
   CHECK(peak(rc->y_true) == Approx(3.0).epsilon(1e-9));
+}
+
+namespace {
+
+/// A modified PI plant whose plays are off the fit's threshold grid (j · 4/16 V) and whose output
+/// polynomial is cubic, behind a first-order stage of 0.2 ms: |H(5 Hz)| = 1/√(1 + (2π·5·2e−4)²)
+/// = 1 − 2·10⁻⁵, so at 5 Hz the plant is its static hysteresis.
+const std::string fit_pi_plant = R"({"type": "prandtl_ishlinskii", "thresholds": [0, 0.7, 1.5, 2.6],
+  "weights": [1.0, 0.5, 0.3, 0.2], "polynomial": [0, 1, 0.02, 0.005], "time_constant_s": 0.0002})";
+
+std::string fit_open_loop(double amp, const std::string& compensation, const std::string& extra = "") {
+  return R"({"duration_s": 0.6, "plant": )" + fit_pi_plant + R"(, "reference": {"type": "sine", "amplitude_um": )" +
+         std::to_string(amp) + R"(, "frequency_hz": 5}, "saturation_v": 4, )" + extra +
+         R"("controller": {"type": "none", "gain": 1}, "compensation": )" + compensation +
+         R"(, "metrics": [{"from_s": 0.2}]})";
+}
+
+/// The shipped fitted scenario with its compensation replaced.
+std::string ja_fit(const std::string& compensation) {
+  auto text = read_text(std::string(MAGCTL_SIM_SCENARIOS) + "/ja-fit-compensated.json");
+  REQUIRE(text.ok());
+  auto j = nlohmann::json::parse(*text);
+  j["compensation"] = nlohmann::json::parse(compensation);
+  return j.dump();
+}
+
+}  // namespace
+
+TEST_CASE("sim: fit true on a PI plant makes the compensated open loop a gain g") {
+  // Behind the fitted inverse, y = g·v − e(u) with e = plant − fitted model: at the fundamental
+  // |gain − g| ≤ |E₁|/A_v, and E₁, the fundamental's amplitude of e, is at most √2 · rms(e)
+  // (Parseval). The sweep's RMS error ε is the fit's figure; the test's own loops lie inside the
+  // sweep's range, so rms(e) is taken ≤ 3ε: |gain − g| ≤ 3√2 ε / A_v.
+  const double g = 2;
+  for (const double amp : {1.5, 3.0}) {  // v = r; g·v up to 6 µm, inside the sweep's ±8.9 µm
+    INFO("amplitude " << amp);
+    auto s = parse_scenario(fit_open_loop(amp, R"({"type": "inverse_pi", "fit": true, "gain": 2})"));
+    REQUIRE(s.ok());
+    auto r = simulate(*s);
+    REQUIRE(r.ok());
+    REQUIRE(r->fit.has_value());
+    CHECK(r->fit->operators == 16);
+    CHECK(r->fit->degree == 3);
+    CHECK(r->fit->amplitude_v == 4);  // saturation_v
+    const double eps = r->fit->rms_error;
+    REQUIRE(eps > 0);
+    const double tolerance = 3 * std::sqrt(2.0) * eps / amp;
+    INFO("fit RMS " << eps << " um, tolerance " << tolerance);
+    CHECK(tolerance < 0.05 * g);  // "within a few %"
+    CHECK(std::abs(r->windows[0].metrics.gain - g) <= tolerance);
+
+    // Without the compensation the same loop is the hysteresis itself: far from g.
+    auto plain = parse_scenario(fit_open_loop(amp, R"({"type": "none"})"));
+    REQUIRE(plain.ok());
+    auto rp = simulate(*plain);
+    REQUIRE(rp.ok());
+    CHECK_FALSE(rp->fit.has_value());
+    CHECK(std::abs(rp->windows[0].metrics.gain - g) > 10 * tolerance);
+  }
+  SECTION("through noise and the converters the fit's error grows, and so does the bound") {
+    const double amp = 3;
+    auto s = parse_scenario(fit_open_loop(amp, R"({"type": "inverse_pi", "fit": true, "gain": 2})",
+                                          R"("noise": {"std_um": 0.02, "seed": 4}, "quantisation": true, )"));
+    REQUIRE(s.ok());
+    auto r = simulate(*s);
+    REQUIRE(r.ok());
+    const double tolerance = 3 * std::sqrt(2.0) * r->fit->rms_error / amp;
+    CHECK(r->fit->rms_error > 0.02);  // at least the sensor noise's σ
+    CHECK(std::abs(r->windows[0].metrics.gain - g) <= tolerance);
+  }
+}
+
+TEST_CASE("sim: fit true on the Jiles-Atherton plant tracks better than the same loop uncompensated") {
+  // The shipped scenario: a boundary-layer SMC designed on y = 10 q⁻² u µm/V, 20 µm at 50 Hz,
+  // the rig's noise, converters, delay and ±4 V. Uncompensated the model misses the loop's
+  // gain change (6–11 µm/V); behind the fitted inverse with g = 10 the actuator is that model.
+  auto fitted = parse_scenario(ja_fit(R"({"type": "inverse_pi", "fit": true, "gain": 10})"));
+  auto plain = parse_scenario(ja_fit(R"({"type": "none"})"));
+  REQUIRE(fitted.ok());
+  REQUIRE(plain.ok());
+  auto rf = simulate(*fitted);
+  auto rp = simulate(*plain);
+  REQUIRE(rf.ok());
+  REQUIRE(rp.ok());
+  REQUIRE(rf->fit.has_value());
+  CHECK(rf->fit->rms_percent > 0);
+  CHECK(rf->fit->rms_percent < 5);  // docs/results.md: 1.49 % for the demo's sweep of the same plant
+  CHECK_FALSE(rf->summary.diverged);
+  for (std::size_t w = 0; w < rf->windows.size(); ++w) {
+    INFO("window " << rf->windows[w].window.label << ": fitted " << rf->windows[w].metrics.rms_percent
+                   << " %, uncompensated " << rp->windows[w].metrics.rms_percent << " %");
+    CHECK(rf->windows[w].metrics.rms_error < rp->windows[w].metrics.rms_error);
+  }
+}
+
+TEST_CASE("sim: the fit is reported in the table and --json, and a fit that cannot be made is refused") {
+  const std::string file = std::string(MAGCTL_SIM_SCENARIOS) + "/ja-fit-compensated.json";
+  std::string out, err;
+  REQUIRE(run({"--scenario", file}, out, err) == exit_ok);
+  CHECK(out.find("compensation: inverse of a PI model (16 plays, output polynomial degree 3) fitted to a 5 Hz sweep") !=
+        std::string::npos);
+  CHECK(out.find("fit RMS") != std::string::npos);
+  REQUIRE(run({"--scenario", file, "--json"}, out, err) == exit_ok);
+  const auto j = nlohmann::json::parse(out);
+  auto s = parse_scenario(*read_text(file));
+  REQUIRE(s.ok());
+  auto r = simulate(*s);
+  REQUIRE(r.ok());
+  CHECK(j.at("fit").at("rms_error_um").get<double>() == r->fit->rms_error);
+  CHECK(j.at("fit").at("rms_percent").get<double>() == r->fit->rms_percent);
+  CHECK(j.at("fit").at("operators") == 16);
+
+  // 32 plays up to 31/32 · 4 V = 3.875 V on a 1 Hz sweep, whose first crest is
+  // 4 (1 − 0.9 · 0.25/3) = 3.7 V: the top play never moves, and the fit says so.
+  auto bad = parse_scenario(
+      fit_open_loop(1, R"({"type": "inverse_pi", "fit": true, "operators": 32, "fit_frequency_hz": 1})"));
+  REQUIRE(bad.ok());
+  auto rb = simulate(*bad);
+  REQUIRE_FALSE(rb.ok());
+  const std::string msg(rb.error().message.view());
+  INFO(msg);
+  CHECK(msg.rfind("/compensation/fit: fit_prandtl_ishlinskii: rank deficient", 0) == 0);
+}
+
+TEST_CASE("sim: the fitted, compensated run allocates nothing per sample") {
+  auto s = parse_scenario(ja_fit(R"({"type": "inverse_pi", "fit": true, "gain": 10})"));
+  REQUIRE(s.ok());
+  auto plant = build_plant(*s);
+  REQUIRE(plant.ok());
+  auto ref = build_reference(*s);
+  REQUIRE(ref.ok());
+  auto fitted = fit_inverse(*s, plant->plant);
+  REQUIRE(fitted.ok());
+  auto reach = compensated_reach(*s, fitted->params);
+  REQUIRE(reach.ok());
+  auto ctl = build_controller(*s, plant->model, *reach / s->compensation.gain);
+  REQUIRE(ctl.ok());
+  auto compensated = compensate(*s, std::move(ctl->controller), fitted->params);
+  REQUIRE(compensated.ok());
+  auto options = loop_options(*s, auto_preview(*s, *ctl));
+  REQUIRE(options.ok());
+  double sum = 0;
+  auto sink = [&sum](const magctl::sim::LoopSample<double>& x) noexcept { sum += x.y_true; };
+  long allocations = -1;
+  magctl::Result<magctl::sim::LoopSummary<double>> summary = magctl::make_error(magctl::ErrorCode::invalid_argument, "not run");
+  {
+    magctl::test::CountingNew guard;
+    summary = std::visit([&](auto& c) { return magctl::sim::run_closed_loop(plant->plant, c, *ref, *options, sink); },
+                         *compensated);
+    allocations = guard.count();
+  }
+  REQUIRE(summary.ok());
+  CHECK(summary->samples_run == s->samples);
+  CHECK(std::isfinite(sum));
+  CHECK(allocations == 0);
 }
