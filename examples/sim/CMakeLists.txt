@@ -4,14 +4,19 @@ if(NOT TARGET magctl::io)
   return()
 endif()
 
+# The PI fit of "fit": true (Eigen's dynamic QR and SVD) is compiled once for the program and
+# its tests.
+add_library(magctl_sim_fit OBJECT fit_pi.cpp)
+target_link_libraries(magctl_sim_fit PRIVATE magctl::io magctl_warnings)
+
 add_executable(magctl-sim main.cpp)
-target_link_libraries(magctl-sim PRIVATE magctl::io magctl_warnings)
+target_link_libraries(magctl-sim PRIVATE magctl_sim_fit magctl::io magctl_warnings)
 install(TARGETS magctl-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
   # In-process tests: the parser's refusals, the runs against analytic values.
   add_executable(test_examples_sim scenario_test.cpp sim_app_test.cpp)
-  target_link_libraries(test_examples_sim PRIVATE magctl_catch_main magctl::io magctl_warnings)
+  target_link_libraries(test_examples_sim PRIVATE magctl_catch_main magctl_sim_fit magctl::io magctl_warnings)
   # support/counting_new.hpp (the no-heap check) and the shipped scenarios the tests start from.
   target_include_directories(test_examples_sim PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_compile_definitions(test_examples_sim PRIVATE MAGCTL_SIM_SCENARIOS="${CMAKE_CURRENT_SOURCE_DIR}/scenarios")

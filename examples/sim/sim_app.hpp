@@ -14,7 +14,8 @@
 /// each — fine in a tool, never in include/), so `run_closed_loop` is instantiated once per
 /// controller type, not once per plant × controller pair; the controllers are a `std::variant`
 /// visited once per run, and the hysteresis compensation wraps the chosen one behind one more
-/// virtual call (`ErasedController`), adding one type rather than one per law.
+/// virtual call (`ErasedController`), adding one type rather than one per law. The PI fit of
+/// `"fit": true` is compiled in a translation unit of its own (fit_pi.hpp).
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -60,7 +61,6 @@
 #include "magctl/sim/jiles_atherton.hpp"
 #include "magctl/sim/metrics.hpp"
 #include "magctl/sim/noise.hpp"
-#include "magctl/sim/pi_fit.hpp"
 #include "magctl/sim/prandtl_ishlinskii.hpp"
 #include "magctl/sim/quantiser.hpp"
 #include "magctl/sim/reference.hpp"
@@ -70,6 +70,7 @@
 #endif
 
 #include "../firmware/thesis_controller.hpp"
+#include "fit_pi.hpp"
 #include "scenario.hpp"
 
 namespace magctl::sim_tool {
@@ -705,7 +706,7 @@ struct FittedInverse {
 /// scenario's noise and A/D (no D/A, delay or limit: the sweep is the amplifier's voltage),
 /// pairs u(k) with the measurement y(k + 1) it first moves, and fits a modified PI model with
 /// thresholds r_j = j·A/n, j = 0 … n − 1, by sim/pi_fit.hpp (NNLS weights, the output polynomial
-/// by alternation) — the demo's procedure (examples/demo/experiment.hpp). Offline: allocates the
+/// by alternation; compiled once, in fit_pi.cpp) — the demo's procedure (examples/demo/experiment.hpp). Offline: allocates the
 /// record and the fit's matrices; the plant is left reset.
 [[nodiscard]] inline Result<FittedInverse> fit_inverse(const Scenario& s, AnyPlant& plant) {
   const PiFitSpec& f = s.compensation.fitting;
@@ -731,8 +732,7 @@ struct FittedInverse {
   std::array<S, max_pi_operators> thresholds{};
   for (int j = 0; j < f.operators; ++j) thresholds[std::size_t(j)] = amplitude * S(j) / S(f.operators);
   const std::span<const S> us(u.data(), std::size_t(n)), ys(y.data() + 1, std::size_t(n));
-  auto fit = sim::fit_prandtl_ishlinskii<S, max_pi_operators>(
-      us, ys, std::span<const S>(thresholds.data(), std::size_t(f.operators)), {.polynomial_degree = f.degree});
+  auto fit = fit_pi_model<max_pi_operators>(us, ys, std::span<const S>(thresholds.data(), std::size_t(f.operators)), f.degree);
   if (!fit) return detail::at("/compensation/fit", fit.error());
   FittedInverse out;
   out.params = fit->params;
