@@ -11,5 +11,8 @@ target_link_libraries(magctl-demo PRIVATE magctl::nlopt magctl_warnings)
 # has its own tests there.
 if(MAGCTL_BUILD_TESTS AND NOT MAGCTL_SANITIZE)
   add_test(NAME demo_runs COMMAND magctl-demo --quick --no-plot --out ${CMAKE_CURRENT_BINARY_DIR}/demo_out)
-  set_tests_properties(demo_runs PROPERTIES PASS_REGULAR_EXPRESSION "tuned SMC \\+ inverse PI")
+  # The memory's analysis: a periodic error is learned, so every row with a memory (the table runs
+  # it only where the small-gain check found a kr) ends below the same controller without it.
+  set_tests_properties(demo_runs PROPERTIES PASS_REGULAR_EXPRESSION "every memory row learned: [1-9]"
+                                            FAIL_REGULAR_EXPRESSION "NOT below its feedback-only row")
 endif()

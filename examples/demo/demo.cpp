@@ -19,6 +19,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,6 +33,8 @@ struct Row {
   std::string name;
   double amplitude = 0;
   Metrics m;
+  std::string base;  ///< a memory row's feedback-only row (the same controller without the memory)
+  std::string note;  ///< instead of numbers: why the row was not run
 };
 
 void fail(const char* step, const Error& e) {
@@ -91,25 +94,6 @@ bool plot(const std::filesystem::path& csv, const std::filesystem::path& png, co
   return std::system(cmd.c_str()) == 0;
 }
 
-/// The learning path measured: d(k) = a sin(θk) added to the output of `fb` (r = 0), through the
-/// rig's one-sample delay into `plant`, y/d by a DFT over the second half of 8000 samples.
-template <class Fb, class P>
-std::complex<double> measure_path(Fb fb, P plant, double theta, double a) {
-  fb.reset();
-  plant.reset();
-  constexpr int n = 8000;
-  double y = 0, u_prev = 0;
-  std::complex<double> yy = 0, dd = 0;
-  for (int k = 0; k < n; ++k) {
-    const double d = a * std::sin(theta * k);
-    const double u = fb.step(0, y) + d;
-    y = plant.step(u_prev);
-    u_prev = u;
-    if (k >= n / 2) yy += y * std::polar(1.0, -theta * k), dd += d * std::polar(1.0, -theta * k);
-  }
-  return yy / dd;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -121,7 +105,9 @@ int main(int argc, char** argv) {
   std::vector<double> robust_amps{10, 20, 30};
   bool rc_manual = false, rc_measured = true;
   double rc_margin = 0.01;
+  double bare_injection_um = 2;  // the learning path's test sine without the inverse, um / |G(50 Hz)| in volts
   const std::vector<double> rc_gains{0.8, 1.0, 1.2};
+  std::vector<double> rc_gains_bare = rc_gains;
   Rig rig;
   int nb = 2, nf = 1, nk = 0, design_delay = 1, cdesign_delay = 1, pi_degree = 3;
   double st_scale = 1;
@@ -139,6 +125,15 @@ int main(int argc, char** argv) {
     else if (a == "--rc-q0" && i + 1 < argc) learn_c.q0 = std::atof(argv[++i]);
     else if (a == "--rc-model") rc_measured = false;
     else if (a == "--rc-margin" && i + 1 < argc) rc_margin = std::atof(argv[++i]);
+    else if (a == "--rc-injection" && i + 1 < argc) bare_injection_um = std::atof(argv[++i]);
+    else if (a == "--rc-gains-bare" && i + 1 < argc) {
+      rc_gains_bare.clear();
+      for (char* p = argv[++i]; *p;) {
+        rc_gains_bare.push_back(std::strtod(p, &p));
+        if (*p == ',') ++p;
+        else break;
+      }
+    }
     else if (a == "--pi" && i + 3 < argc) pi_volts = std::atof(argv[++i]), pi_top = std::atof(argv[++i]), pi_degree = std::atoi(argv[++i]);
     else if (a == "--budget" && i + 1 < argc) budget = std::atoi(argv[++i]);
     else if (a == "--no-plot") plots = false;
@@ -158,6 +153,7 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  const Learning manual_c = learn_c, manual_v = learn_v;  // kept where a design finds no kr
   if (budget < 1) {
     std::fprintf(stderr, "magctl-demo: --budget must be at least 1\n");
     return 2;
@@ -285,7 +281,6 @@ int main(int argc, char** argv) {
   // The memories' m and kr from repetitive_design.hpp on the linear learning path (identified
   // model, the feedback controller's measured response), kr kept stable for the model's gain ±20 %.
   const auto c_response = impulse_response(take("compensated feedback", compensated_feedback(cid.sys, best)), 400);
-  const auto v_response = impulse_response(bl, 400);
   auto design_memory = [&](const char* name, const std::function<std::complex<double>(double)>& g,
                            const ImpulseResponse& c, const Learning& manual, double period, double q0,
                            bool print = true) {
@@ -314,43 +309,82 @@ int main(int argc, char** argv) {
     return std::function<std::complex<double>(double)>(
         [&m](double th) { return std::polar(1.0, -th) * response(m, th * fs / (2 * std::numbers::pi)); });
   };
-  std::function<std::complex<double>(double)> path_g_c = model_g(cid.poly), path_g_v = model_g(id.poly);
-  std::vector<std::complex<double>> g_table;
+  std::function<std::complex<double>(double)> path_g_c = model_g(cid.poly);
+  const CompensatedActuator behind_c{actuator, comp.inverse};
   if (rc_measured && !rc_manual) {
     progress("3c. measuring the memory's learning path (sine injection, 81 frequencies)");
-    auto fb = take("compensated feedback", compensated_feedback(cid.sys, best));
-    CompensatedActuator behind_c{actuator, comp.inverse};
-    for (int h = 0; h <= 80; ++h) {
-      const double th = std::clamp(h * std::numbers::pi / 80, std::numbers::pi / 160, std::numbers::pi - 0.01);
-      const auto p = measure_path(fb, behind_c, th, 2.0);
-      g_table.push_back(p / (1.0 - p * c_response(th)));
-    }
-    path_g_c = [&g_table](double th) {
-      const double x = std::clamp(th / (std::numbers::pi / 80), 0.0, 80.0);
-      const int i = std::min(int(x), 79);
-      return g_table[std::size_t(i)] + (x - i) * (g_table[std::size_t(i + 1)] - g_table[std::size_t(i)]);
-    };
+    path_g_c = measure_learning_path(take("compensated feedback", compensated_feedback(cid.sys, best)), behind_c,
+                                     c_response, 2.0);
   }
   learn_c = design_memory("tuned SMC + inverse PI", path_g_c, c_response, learn_c, fs / f_ref, learn_c.q0);
-  learn_v = design_memory("boundary-layer SMC", path_g_v, v_response, learn_v, fs / f_ref, learn_v.q0);
   auto compensated_rc = take("compensated SMC + repetitive", compensated_smc<true>(cid.sys, comp.inverse, best, learn_c, cpreview));
-  auto bl_rc = take("boundary-layer SMC + repetitive", with_learning(bl, learn_v, preview));
+
+  // Every other stable feedback controller with a memory: designed on the identified model (no
+  // feed-forward), and the same kind designed on the compensated model behind the inverse. Each
+  // memory's G measured as the tuned one's (--rc-model: the identified model's), by a sine added to
+  // the feedback's output: 2 um behind the inverse, 2 um/|G(50 Hz)| in volts without it.
+  const auto cpid_sugg = take("suggest_pid (compensated)",
+                              suggest_pid(cid.sys, 0, PidSpec<double>{.limits = displacement_limits}));
+  auto cpid = take("suggested PID (compensated)", Pid<double>::make(cpid_sugg.params));
+  auto cbl = take("boundary-layer SMC (compensated)", boundary_layer_smc(cid.sys, csugg, displacement_limits));
+  auto cvg = take("variable-gain SMC (compensated)", variable_gain_smc(cid.sys, csugg, displacement_limits));
+  auto cst = take("super-twisting (compensated)", super_twisting_smc(cid.sys, csugg, st_scale, displacement_limits));
+  // m and kr for a memory at `fb`'s output, or nothing (and why) when no kr passes the check.
+  struct MemoryDesign {
+    std::optional<Learning> learning;
+    std::string why;
+  };
+  auto memory_for = [&](const std::string& name, const auto& fb, const auto& plant, const ident::PolyModel<double>& m,
+                        const Learning& manual, double a, std::span<const double> gains,
+                        const ImpulseResponse* linear) -> MemoryDesign {
+    if (rc_manual) return {manual, {}};
+    const auto c = linear ? *linear : impulse_response(fb, 400);
+    std::function<std::complex<double>(double)> g = model_g(m);
+    const char* path = "model path";
+    if (rc_measured) {
+      char msg[160];
+      std::snprintf(msg, sizeof msg, "3c. measuring the learning path of %s", name.c_str());
+      progress(msg);
+      g = measure_learning_path(fb, plant, c, a);
+      path = "measured path";
+    }
+    const auto r = design_learning(g, c, manual, gains, rc_margin);
+    if (!r) {
+      std::printf("  memory (%s, %s, N = %.0f): %.*s: no memory\n", name.c_str(), path, manual.period,
+                  int(r.error().what().size()), r.error().what().data());
+      return {std::nullopt, "no memory: no kr passes the check (design line above)"};
+    }
+    std::printf("  memory (%s, %s, N = %.0f, q0 %.3f): m %d, kr %.3g (nominal alone %.3g); margin", name.c_str(), path,
+                manual.period, manual.q0, r->learning.lead, r->learning.gain, r->nominal_gain);
+    for (std::size_t i = 0; i < gains.size(); ++i) std::printf("%s%.3f", i ? " / " : " ", r->margins[i]);
+    std::printf(" at gain");
+    for (std::size_t i = 0; i < gains.size(); ++i) std::printf("%s%.2g", i ? " / " : " ", gains[i]);
+    std::printf("\n");
+    return {r->learning, {}};
+  };
+  const double volts_per_um = 1 / std::abs(g_id);
+  const std::span<const double> gains_c(rc_gains), gains_v(rc_gains_bare);
+  auto cpid_i = take("PID + inverse PI", behind_inverse(cpid, comp.inverse));
+  auto cbl_i = take("boundary-layer SMC + inverse PI", behind_inverse(cbl, comp.inverse));
+  auto cvg_i = take("variable-gain SMC + inverse PI", behind_inverse(cvg, comp.inverse));
+  auto cst_i = take("super-twisting SMC + inverse PI", behind_inverse(cst, comp.inverse));
 
   // ---- 4. Runs ---------------------------------------------------------------------------------
   std::vector<Row> rows;
   const bool gp = plots && have_gnuplot();
   if (plots && !gp) std::fprintf(stderr, "magctl-demo: gnuplot not found: no plots (traces are written)\n");
-  auto run_all = [&](const char* name, const char* file, auto& controller, int pv) {
+  // `file`: the 20 um trace's name (nullptr: none); `base`: a memory row's feedback-only row.
+  auto run_all = [&](const char* name, const char* file, auto& controller, int pv, const char* base = "") {
     char msg[160];
     std::snprintf(msg, sizeof msg, "4. running %s", name);
     progress(msg);
     for (double a : mou::reference_amplitudes_um<double>) {
       Trace trace;
       std::function<void(const sim::LoopSample<double>&)> sink;
-      if (a == 20) sink = std::ref(trace);
+      if (a == 20 && file) sink = std::ref(trace);
       const auto m = take(name, run(actuator, controller, pv, a, rig, sink));
-      rows.push_back({name, a, m});
-      if (a == 20) {
+      rows.push_back({name, a, m, base, {}});
+      if (a == 20 && file) {
         const auto csv = out / (std::string(file) + ".csv");
         if (!trace.write(csv)) std::fprintf(stderr, "magctl-demo: cannot write %s\n", csv.string().c_str());
         if (gp) plot(csv, out / (std::string(file) + ".png"), std::string(name) + ", 20 um at 50 Hz", rig.duration_s);
@@ -359,28 +393,103 @@ int main(int argc, char** argv) {
   };
   run_all("open loop, u = r/|G|", "open-loop", open, 0);
   run_all("thesis PID (kp 0.45, kd 1e-5)", "thesis-pid", pid, 0);
-  run_all("PID (suggested)", "suggested-pid", spid, 0);
   run_all("thesis SMC (lambda 10, K 9.5)", "thesis-smc", smc, preview);
-  run_all("boundary-layer SMC (suggested)", "boundary-layer-smc", bl, preview);
-  run_all("variable-gain SMC", "variable-gain-smc", vg, preview);
-  run_all("super-twisting SMC", "super-twisting", st, preview);
-  run_all("tuned SMC + inverse PI", "tuned-compensated", compensated, cpreview);
-  run_all("boundary-layer SMC + repetitive", "boundary-layer-smc-repetitive", bl_rc, preview);
-  run_all("tuned SMC + inverse PI + repetitive", "tuned-compensated-repetitive", compensated_rc, cpreview);
+  // A memory on `fb` (no feed-forward) or behind the inverse (`behind`), and its rows.
+  auto memory_rows = [&](const char* name, const char* base, const auto& fb, bool behind, int pv,
+                         const ImpulseResponse* linear = nullptr) {
+    const auto d = behind ? memory_for(name, fb, behind_c, cid.poly, manual_c, 2.0, gains_c, linear)
+                          : memory_for(name, fb, actuator, id.poly, manual_v, bare_injection_um * volts_per_um, gains_v,
+                                       linear);
+    if (!d.learning) {
+      for (double a : mou::reference_amplitudes_um<double>) rows.push_back({name, a, {}, "", d.why});
+      return;
+    }
+    auto rc = take(name, with_learning(fb, *d.learning, pv));
+    if (behind) {
+      auto c = take(name, behind_inverse(std::move(rc), comp.inverse));
+      run_all(name, nullptr, c, pv, base);
+    } else {
+      run_all(name, nullptr, rc, pv, base);
+    }
+  };
+  const char* const pid_name = "PID (suggested)";
+  run_all(pid_name, "suggested-pid", spid, 0);
+  memory_rows("PID (suggested) + repetitive", pid_name, spid, false, 0);
+  run_all("PID (suggested) + inverse PI", nullptr, cpid_i, 0);
+  memory_rows("PID (suggested) + inverse PI + repetitive", "PID (suggested) + inverse PI", cpid, true, 0);
+  const char* const bl_name = "boundary-layer SMC (suggested)";
+  run_all(bl_name, "boundary-layer-smc", bl, preview);
+  memory_rows("boundary-layer SMC + repetitive", bl_name, bl, false, preview);
+  run_all("boundary-layer SMC + inverse PI", nullptr, cbl_i, cpreview);
+  memory_rows("boundary-layer SMC + inverse PI + repetitive", "boundary-layer SMC + inverse PI", cbl, true, cpreview);
+  const char* const vg_name = "variable-gain SMC";
+  run_all(vg_name, "variable-gain-smc", vg, preview);
+  // The variable gain starts from 0 after a reset, so an impulse sees the law without its switching
+  // term; its C is taken at the gain's bound 2K, where it runs: the boundary-layer law with K = 2K.
+  auto at_bound = [](SlidingModeSuggestion<double, up_to<max_states>> d) {
+    d.params.switching.gain *= 2;
+    return d;
+  };
+  const auto vg_linear = impulse_response(take("variable-gain SMC", boundary_layer_smc(id.sys, at_bound(sugg))), 400);
+  const auto cvg_linear = impulse_response(
+      take("variable-gain SMC", boundary_layer_smc(cid.sys, at_bound(csugg), displacement_limits)), 400);
+  memory_rows("variable-gain SMC + repetitive", vg_name, vg, false, preview, &vg_linear);
+  run_all("variable-gain SMC + inverse PI", nullptr, cvg_i, cpreview);
+  memory_rows("variable-gain SMC + inverse PI + repetitive", "variable-gain SMC + inverse PI", cvg, true, cpreview,
+              &cvg_linear);
+  const char* const st_name = "super-twisting SMC";
+  run_all(st_name, "super-twisting", st, preview);
+  memory_rows("super-twisting SMC + repetitive", st_name, st, false, preview);
+  run_all("super-twisting SMC + inverse PI", nullptr, cst_i, cpreview);
+  memory_rows("super-twisting SMC + inverse PI + repetitive", "super-twisting SMC + inverse PI", cst, true, cpreview);
+  const char* const tuned_name = "tuned SMC + inverse PI";
+  run_all(tuned_name, "tuned-compensated", compensated, cpreview);
+  run_all("tuned SMC + inverse PI + repetitive", "tuned-compensated-repetitive", compensated_rc, cpreview, tuned_name);
 
   // ---- 5. Table ----------------------------------------------------------------------------------
   std::printf("\n== 4. On the Jiles-Atherton actuator: 50 Hz, 0.02 um noise, 16-bit A/D and D/A, 1 sample delay, |u| <= 4 V\n");
   std::printf("   window from t = 0.1 s (steady: the last 1 s of %.1f s)\n", rig.duration_s);
-  std::printf("%-38s %5s %8s %7s %8s %7s %8s %6s %8s %8s\n", "controller", "A um", "RMS um", "RMS %", "max um", "max %",
+  std::printf("%-44s %5s %8s %7s %8s %7s %8s %6s %8s %8s\n", "controller", "A um", "RMS um", "RMS %", "max um", "max %",
               "u RMS V", "sat %", "steady %", "st.max %");
   for (const auto& r : rows) {
-    if (r.m.diverged) {
-      std::printf("%-38s %5.0f   diverged\n", r.name.c_str(), r.amplitude);
+    if (!r.note.empty()) {
+      std::printf("%-44s %5.0f   %s\n", r.name.c_str(), r.amplitude, r.note.c_str());
       continue;
     }
-    std::printf("%-38s %5.0f %8.3f %7.2f %8.3f %7.2f %8.3f %6.1f %8.2f %8.2f\n", r.name.c_str(), r.amplitude,
+    if (r.m.diverged) {
+      std::printf("%-44s %5.0f   diverged\n", r.name.c_str(), r.amplitude);
+      continue;
+    }
+    std::printf("%-44s %5.0f %8.3f %7.2f %8.3f %7.2f %8.3f %6.1f %8.2f %8.2f\n", r.name.c_str(), r.amplitude,
                 r.m.early.rms_error, r.m.early.rms_percent, r.m.early.max_error, r.m.early.max_percent,
                 r.m.early.control_rms, r.m.early.saturated_percent, r.m.steady.rms_percent, r.m.steady.max_percent);
+  }
+  std::printf("no memory on the thesis PID or the thesis SMC: the one is unstable with the loop's sample of delay, the\n"
+              "other chatters between the limits (saturated most of the time); a memory cannot fix either, and\n"
+              "it stops learning while the command is saturated. The tuned SMC is tuned behind the inverse only:\n"
+              "without it, the same law is the boundary-layer SMC.\n");
+  // The memory learns what repeats every period: in steady state each memory row must be below
+  // the same controller without it.
+  {
+    int checked = 0;
+    std::vector<std::string> worse;
+    for (const auto& r : rows) {
+      if (r.base.empty()) continue;
+      for (const auto& b : rows)
+        if (b.name == r.base && b.amplitude == r.amplitude) {
+          ++checked;
+          if (r.m.diverged || !(r.m.steady.rms_percent < b.m.steady.rms_percent)) {
+            char line[200];
+            std::snprintf(line, sizeof line, "%s at %.0f um: steady %.2f %% against %.2f %%", r.name.c_str(),
+                          r.amplitude, r.m.steady.rms_percent, b.m.steady.rms_percent);
+            worse.push_back(line);
+          }
+        }
+    }
+    if (worse.empty())
+      std::printf("every memory row learned: %d rows, each below its feedback-only row in steady state\n", checked);
+    else
+      for (const auto& w : worse) std::printf("memory row NOT below its feedback-only row: %s\n", w.c_str());
   }
   std::printf("\nthesis, experiment (SMC, 20 um): about 2 um error, 10 %% of amplitude\n");
 
@@ -431,6 +540,23 @@ int main(int argc, char** argv) {
     char name[96];
     std::snprintf(name, sizeof name, "%.0f um at 50 Hz", a);
     report(name, take(name, run(actuator, compensated_rc, cpreview, a, rig, fid_sink())));
+  }
+  {
+    // What +-4 V can reach at all: the actuator's quasi-static range, open loop.
+    const Span span = quasi_static_span(actuator, u_max, 1.0, 3);
+    const double around_mean = std::min(span.hi, -span.lo);  // the reference's mean is 0
+    const ClipCost clip = clipping_cost(40, span);
+    std::printf("  +-4 V reaches %.1f ... %+.1f um (1 Hz triangle, open loop, after the first period): %.1f um\n"
+                "  peak to peak against the 80 um a 40 um sine needs; around its mean 0 at most %.1f um. Clipping a\n"
+                "  40 um sine to that range alone costs %.2f %% RMS, %.1f %% max.\n",
+                span.lo, span.hi, span.hi - span.lo, around_mean, clip.rms_percent, clip.max_percent);
+    // The range is not centred on 0: a 40 um sine around its centre fits.
+    const double centre = std::round((span.lo + span.hi) / 2);
+    auto shifted = take("reference", sim::Sine<double>::make(
+        {.amplitude = 40, .frequency_hz = f_ref, .sample_time = T, .offset = centre}));
+    char name[96];
+    std::snprintf(name, sizeof name, "40 um at 50 Hz around %+.0f um", centre);
+    report(name, take(name, run(actuator, compensated_rc, cpreview, shifted, 40.0, f_ref, rig, fid_sink())));
   }
   // Q's leakage at the fundamental, 1 − Q(2π/N) = (1 − q0)(1 − cos 2π/N), kept at the 50 Hz
   // memory's (0.0015): Q = [1/4, 1/2, 1/4] at N = 20 leaks 2.4 % a period, and the memory

@@ -257,6 +257,11 @@ struct OpenLoop {
 };
 
 inline constexpr Limits<double> command_limits{-u_max, u_max};
+/// The command range [µm] of a controller designed on the compensated model (its output is a
+/// displacement the inverse turns into volts): the range `suggest_sliding_mode` is given for that
+/// model, beyond the ±32 µm the actuator reaches at ±4 V, so that the compensator's ±4 V clamp,
+/// not the law's, limits the volts.
+inline constexpr Limits<double> displacement_limits{-60, 60};
 
 using Observer = LuenbergerObserver<double, up_to<max_states>>;
 
@@ -294,19 +299,21 @@ template <class Law>
 }
 
 /// The boundary-layer law as `suggest_sliding_mode` designs it from the model.
-[[nodiscard]] inline auto boundary_layer_smc(const Model& sys, const SlidingModeSuggestion<double, up_to<max_states>>& d) {
+[[nodiscard]] inline auto boundary_layer_smc(const Model& sys, const SlidingModeSuggestion<double, up_to<max_states>>& d,
+                                             Limits<double> limits = command_limits) {
   auto l = place_observer_poles(sys, d.poles());
   using Law = SlidingModeLaw<double, up_to<max_states>, Saturation>;
   auto law = Law::make(sys, d.params);
-  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value()).value())>;
+  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), limits).value())>;
   if (!l) return Result<C>(l.error());
   if (!law) return Result<C>(law.error());
-  return observer_based(sys, *l, *law);
+  return observer_based(sys, *l, *law, limits);
 }
 
 /// The thesis's variable switching gain (eq. 4.24–4.27), K = a|U − Um| with a = 1, bounded by
 /// twice the suggested K, in the suggested boundary layer.
-[[nodiscard]] inline auto variable_gain_smc(const Model& sys, const SlidingModeSuggestion<double, up_to<max_states>>& d) {
+[[nodiscard]] inline auto variable_gain_smc(const Model& sys, const SlidingModeSuggestion<double, up_to<max_states>>& d,
+                                            Limits<double> limits = command_limits) {
   auto l = place_observer_poles(sys, d.poles());
   VariableGainSmcParams<double> p;
   p.surface = d.params.surface;
@@ -317,33 +324,33 @@ template <class Law>
   p.switching.sample_time = T;
   using Law = VariableGainSlidingModeLaw<double, up_to<max_states>, Saturation>;
   auto law = Law::make(sys, p);
-  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value()).value())>;
+  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), limits).value())>;
   if (!l) return Result<C>(l.error());
   if (!law) return Result<C>(law.error());
-  return observer_based(sys, *l, *law);
+  return observer_based(sys, *l, *law, limits);
 }
 
 /// Super-twisting on the suggested surface (Levant 1993). k1 is matched to the boundary layer the
 /// suggestion found stable: at |S| = φ the term k1√|S| equals K, the layer's output at its edge
 /// (k1 = K/√φ), so the sampled loop keeps the layer's slope; k2 = 1.1 Δ̇ (Levant's k2 > C,
 /// input-referred) with Δ̇ = 2πf·K the rate of a model error of size K at f = 50 Hz. `scale`
-/// multiplies k2.
+/// multiplies k2; the integrator is bounded by the command range's upper limit.
 [[nodiscard]] inline auto super_twisting_smc(const Model& sys, const SlidingModeSuggestion<double, up_to<max_states>>& d,
-                                             double scale = 1) {
+                                             double scale = 1, Limits<double> limits = command_limits) {
   auto l = place_observer_poles(sys, d.poles());
   const double k = d.params.switching.gain;
   SuperTwistingLawParams<double> p;
   p.surface = d.params.surface;
   p.switching.k1 = k / std::sqrt(d.params.switching.boundary_layer);
   p.switching.k2 = scale * 1.1 * 2 * std::numbers::pi * f_ref * k;
-  p.switching.integrator_limit = u_max;
+  p.switching.integrator_limit = limits.hi;
   p.switching.sample_time = T;
   using Law = SuperTwistingLaw<double, up_to<max_states>>;
   auto law = Law::make(sys, p);
-  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value()).value())>;
+  using C = std::remove_cvref_t<decltype(observer_based(sys, l.value(), law.value(), limits).value())>;
   if (!l) return Result<C>(l.error());
   if (!law) return Result<C>(law.error());
-  return observer_based(sys, *l, *law);
+  return observer_based(sys, *l, *law, limits);
 }
 
 /// The tuned controller's parameters: log10 λ, log10 K, log10 φ and the observer speed s_o
@@ -413,6 +420,13 @@ template <bool Learn = false>
   } else {
     return make_inverse_compensated(std::move(*fb), inverse, 1.0, command_limits);
   }
+}
+
+/// Controller `c`, designed on the compensated model (its output in µm), behind the inverse: the
+/// actuator sees the inverse's volts, clamped to ±4 V.
+template <Controller C>
+[[nodiscard]] Result<InverseCompensated<C, PiInverse>> behind_inverse(C c, const PiInverse& inverse) {
+  return make_inverse_compensated(std::move(c), inverse, 1.0, command_limits);
 }
 
 /// A linear controller's frequency response C(e^{jθ}) from e = r − y to u, from its impulse
@@ -487,6 +501,80 @@ struct LearningDesign {
   }
   return make_error(ErrorCode::unstable, "design_learning: no kr keeps margin ", min_margin, " at lead ", s->lead,
                     " on every gain");
+}
+
+/// The learning path measured: d(k) = a sin(θk) added to the output of `fb` (r = 0), through the
+/// rig's one-sample delay into `plant`, y/d by a DFT over the second half of 8000 samples.
+template <Controller Fb, Plant P>
+[[nodiscard]] std::complex<double> measure_path(Fb fb, P plant, double theta, double a) {
+  fb.reset();
+  plant.reset();
+  constexpr int n = 8000;
+  double y = 0, u_prev = 0;
+  std::complex<double> yy = 0, dd = 0;
+  for (int k = 0; k < n; ++k) {
+    const double d = a * std::sin(theta * k);
+    const double u = fb.step(0, y) + d;
+    y = plant.step(u_prev);
+    u_prev = u;
+    if (k >= n / 2) yy += y * std::polar(1.0, -theta * k), dd += d * std::polar(1.0, -theta * k);
+  }
+  return yy / dd;
+}
+
+/// G seen by a memory at `fb`'s output, measured as a user would on the rig: P = y/d by a sine of
+/// `a` at θ_h = hπ/80, h = 0 … 80 (0, 25, …, 2000 Hz at 4 kHz; the two ends moved inside (0, π)),
+/// then G = P/(1 − P C), C `fb`'s response; linear interpolation in between.
+struct MeasuredPath {
+  std::vector<std::complex<double>> g;
+  [[nodiscard]] std::complex<double> operator()(double theta) const noexcept {
+    const double x = std::clamp(theta / (std::numbers::pi / 80), 0.0, 80.0);
+    const int i = std::min(int(x), 79);
+    return g[std::size_t(i)] + (x - i) * (g[std::size_t(i + 1)] - g[std::size_t(i)]);
+  }
+};
+template <Controller Fb, Plant P>
+[[nodiscard]] MeasuredPath measure_learning_path(const Fb& fb, const P& plant, const ImpulseResponse& c, double a) {
+  MeasuredPath m;
+  for (int h = 0; h <= 80; ++h) {
+    const double th = std::clamp(h * std::numbers::pi / 80, std::numbers::pi / 160, std::numbers::pi - 0.01);
+    const auto p = measure_path(fb, plant, th, a);
+    m.g.push_back(p / (1.0 - p * c(th)));
+  }
+  return m;
+}
+
+/// The actuator's quasi-static range: a triangle of ±`volts` at `hz`, open loop from rest, for
+/// `periods` periods; the least and largest displacement after the first (the virgin curve).
+struct Span {
+  double lo = 0, hi = 0;  ///< µm
+};
+[[nodiscard]] inline Span quasi_static_span(Actuator a, double volts, double hz, int periods) {
+  a.reset();
+  const long per = std::lround(fs / hz);
+  Span s{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
+  for (long k = 0; k < per * periods; ++k) {
+    const double u = volts * 2 / std::numbers::pi * std::asin(std::sin(2 * std::numbers::pi * hz * double(k) * T));
+    const double y = a.step(u);
+    if (k >= per) s.lo = std::min(s.lo, y), s.hi = std::max(s.hi, y);
+  }
+  return s;
+}
+
+/// What clipping A sin(θ) to [lo, hi] alone costs: RMS and max of the clipped part, % of A.
+struct ClipCost {
+  double rms_percent = 0, max_percent = 0;
+};
+[[nodiscard]] inline ClipCost clipping_cost(double amplitude, Span s) {
+  constexpr int n = 4000;
+  double sq = 0, mx = 0;
+  for (int k = 0; k < n; ++k) {
+    const double r = amplitude * std::sin(2 * std::numbers::pi * k / n);
+    const double e = r - std::clamp(r, s.lo, s.hi);
+    sq += e * e;
+    mx = std::max(mx, std::abs(e));
+  }
+  return {100 * std::sqrt(sq / n) / amplitude, 100 * mx / amplitude};
 }
 
 }  // namespace demo
