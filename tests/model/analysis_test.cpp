@@ -19,6 +19,8 @@ static int g_eigen_assert_failures = 0;
 
 #include "magctl/model/analysis.hpp"
 #include "magctl/model/presets/mou2002.hpp"
+#include "magctl/model/realisation.hpp"
+#include "support/counting_new.hpp"
 
 using namespace magctl;
 
@@ -509,4 +511,239 @@ TEMPLATE_TEST_CASE("observer_design_model: gain, eigenvalues, cond(obsv) (docs/o
   // ‖φ(A)‖_F with φ(A) = A² + 10 A + 25 I (docs/observer.md: ≈ 48).
   const double f11 = a11 * a11 + a12 + 10 * a11 + 25, f12 = a11 * a12 + 10 * a12, f21 = a11 + 10, f22 = a12 + 25;
   CHECK(std::sqrt(f11 * f11 + f12 * f12 + f21 * f21 + f22 * f22) == Approx(47.83).margin(0.005));
+}
+
+namespace {
+
+/// B(w)/F(w) · w^nk at w = q⁻¹ = e^{−jωT}, summed term by term in double (the test's oracle).
+std::complex<double> by_hand(const std::vector<double>& b, const std::vector<double>& f, int nk, double freq_hz,
+                             double T) {
+  const std::complex<double> w = std::polar(1.0, -2 * std::numbers::pi * freq_hz * T);
+  std::complex<double> num = 0, den = 0, wk = 1;
+  for (std::size_t i = 0; i < std::max(b.size(), f.size()); ++i, wk *= w) {
+    if (i < b.size()) num += b[i] * wk;
+    if (i < f.size()) den += f[i] * wk;
+  }
+  return num / den * std::pow(w, nk);
+}
+
+template <class S>
+Polynomial<S> poly(std::initializer_list<double> c) {
+  std::vector<S> s(c.begin(), c.end());
+  return Polynomial<S>::make(std::span<const S>(s.data(), s.size())).value();
+}
+
+/// The same A, B, C, D in a model of fixed order N.
+template <int N, class Sys>
+auto fixed_copy(const Sys& sys) {
+  return DiscreteStateSpace<typename Sys::scalar_type, N>::make(sys.A(), sys.B(), sys.C(), sys.D(), sys.sample_time())
+      .value();
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("A run-time-order model (realise_minimal<4>) has the fixed-order model's response, poles and ranks",
+                   "[model][analysis]", float, double) {
+  using S = TestType;
+  // The thesis's B/F with one sample of dead time: n_min = max(nf, nk + nb − 1) = max(2, 3) = 3
+  // states in a capacity of 4, i.e. G(z) = (b0 z² + b1 z + b2) / (z (z² + f1 z + f2)).
+  const std::vector<double> b = {7.56088, -7.5816, 0.2708}, f = {1, -1.2872, 0.29768};
+  const double T = 1.0 / 4000;
+  const auto rt = realise_minimal<4>(poly<S>({7.56088, -7.5816, 0.2708}), poly<S>({1, -1.2872, 0.29768}), 1, S(T)).value();
+  STATIC_REQUIRE(std::is_same_v<std::remove_const_t<decltype(rt)>, DiscreteStateSpace<S, up_to<4>, 1, 1>>);
+  REQUIRE(rt.order() == 3);
+  const auto same = fixed_copy<3>(rt);  // the same matrices, fixed order
+  // A different realisation of the same G: controllable form, then one delay state.
+  const auto other = realise_with_delay_states<2, 1>(poly<S>({7.56088, -7.5816, 0.2708}),
+                                                     poly<S>({1, -1.2872, 0.29768}), S(T)).value();
+  const double rel = std::is_same_v<S, float> ? 2e-4 : 1e-10;
+  for (double fq : {0.0, 1.0, 50.0, 400.0, 1234.5, 1999.0, 2000.0}) {
+    INFO("f = " << fq);
+    const std::complex<double> ref = by_hand(b, f, 1, fq, T);
+    const std::complex<double> g = frequency_response(rt, S(fq)).value();
+    CHECK(std::abs(g - ref) <= rel * std::abs(ref));
+    CHECK(std::abs(g - std::complex<double>(frequency_response(same, S(fq)).value())) <= rel * std::abs(ref));
+    CHECK(std::abs(g - std::complex<double>(frequency_response(other, S(fq)).value())) <= rel * std::abs(ref));
+    CHECK(double(magnitude(rt, S(fq)).value()) == Approx(std::abs(ref)).epsilon(rel));
+    // (wrapped: at Nyquist G is real and negative, arg ±π either side of the rounding)
+    CHECK(std::abs(std::remainder(double(phase(rt, S(fq)).value()) - std::arg(ref), 2 * std::numbers::pi)) < rel * 10);
+  }
+  // DC: B(1)/F(1); the dead time does not change it.
+  CHECK(double(dc_gain(rt).value()) == Approx((7.56088 - 7.5816 + 0.2708) / (1 - 1.2872 + 0.29768)).epsilon(rel));
+  // Poles: F's roots and the one delay pole at z = 0, three entries (the run-time order).
+  const auto p = poles(rt);
+  STATIC_REQUIRE(decltype(p)::MaxRowsAtCompileTime == 4);
+  REQUIRE(p.size() == 3);
+  const double disc = std::sqrt(1.2872 * 1.2872 - 4 * 0.29768);
+  CHECK(pole_error(p, {0.0, (1.2872 + disc) / 2, (1.2872 - disc) / 2}) < (std::is_same_v<S, float> ? 1e-5 : 1e-12));
+  CHECK(is_stable(rt));
+  CHECK_FALSE(is_stable(rt, S(0.02)));  // 0.985 lies within 0.02 of the circle
+  // Controllability and observability: n × n, entry for entry the fixed model's, full rank
+  // (B' and F are coprime, so the minimal realisation is both).
+  const auto ctrb = controllability_matrix(rt);
+  const auto obsv = observability_matrix(rt);
+  STATIC_REQUIRE(decltype(ctrb)::MaxColsAtCompileTime == 4);
+  REQUIRE(ctrb.rows() == 3);
+  REQUIRE(ctrb.cols() == 3);
+  REQUIRE(obsv.rows() == 3);
+  REQUIRE(obsv.cols() == 3);
+  const Mat<S, 3, 3> ctrb_fixed = controllability_matrix(same), obsv_fixed = observability_matrix(same);
+  const S eps = std::numeric_limits<S>::epsilon();
+  CHECK((ctrb - ctrb_fixed).cwiseAbs().maxCoeff() <= 8 * eps * ctrb_fixed.cwiseAbs().maxCoeff());
+  CHECK((obsv - obsv_fixed).cwiseAbs().maxCoeff() <= 8 * eps * obsv_fixed.cwiseAbs().maxCoeff());
+  // [B, AB, A²B] written out with the model's own matrices.
+  const Mat<S, 3, 3> a3 = rt.A();
+  const Vec<S, 3> b3 = rt.B();
+  const Vec<S, 3> ab = a3 * b3, aab = a3 * ab;
+  for (Index i = 0; i < 3; ++i) {
+    CHECK(ctrb(i, 0) == b3(i));
+    CHECK(double(ctrb(i, 1)) == Approx(double(ab(i))).margin(8 * eps));
+    CHECK(double(ctrb(i, 2)) == Approx(double(aab(i))).margin(8 * eps * 10));
+  }
+  // The observable form's O = [C; CA; CA²] is unit lower triangular (model/realisation.hpp).
+  for (Index i = 0; i < 3; ++i) {
+    CHECK(obsv(i, i) == S(1));
+    for (Index j = i + 1; j < 3; ++j) CHECK(obsv(i, j) == S(0));
+  }
+  const auto rc = controllability(rt), ro = observability(rt);
+  CHECK(rc.rank == 3);
+  CHECK(rc.full_rank);
+  CHECK(ro.rank == 3);
+  CHECK(rc.condition_number == Approx(double(controllability(same).condition_number)).epsilon(rel));
+  CHECK(ro.condition_number == Approx(double(observability(same).condition_number)).epsilon(rel));
+  // Rank below the order, at an order below the capacity: A = [0.5 1; 0 0.25], B = [1; 0] gives
+  // [B AB] = [1 0.5; 0 0] (rank 1); C = [0 1] sees only x2, which x1 does not drive (rank 1).
+  Mat<S, 2, 2> a2;
+  a2 << S(0.5), S(1), S(0), S(0.25);
+  const auto deficient = DiscreteStateSpace<S, up_to<4>>::make(a2, Vec<S, 2>(S(1), S(0)), RowVec<S, 2>(S(0), S(1)),
+                                                               Mat<S, 1, 1>::Zero(), S(T)).value();
+  const auto rd = controllability(deficient);
+  CHECK(rd.rank == 1);
+  CHECK_FALSE(rd.full_rank);
+  CHECK(rd.condition_number == std::numeric_limits<S>::infinity());
+  CHECK(observability(deficient).rank == 1);
+  CHECK(controllability_matrix(deficient).cols() == 2);
+}
+
+TEMPLATE_TEST_CASE("A continuous run-time-order model: C (jw I - A)^-1 B + D, dc_gain, poles", "[model][analysis]", float,
+                   double) {
+  using S = TestType;
+  // G(s) = 1/(s + 1) + 3/(s + 2) + 0.5 in 2 of 4 states: A = diag(−1, −2), B = [1; 1], C = [1 3].
+  Mat<S, 2, 2> a = Mat<S, 2, 2>::Zero();
+  a(0, 0) = S(-1);
+  a(1, 1) = S(-2);
+  Mat<S, 1, 1> d;
+  d << S(0.5);
+  const auto rt = ContinuousStateSpace<S, up_to<4>>::make(a, Vec<S, 2>::Ones(), RowVec<S, 2>(S(1), S(3)), d).value();
+  const auto fixed = ContinuousStateSpace<S, 2>::make(a, Vec<S, 2>::Ones(), RowVec<S, 2>(S(1), S(3)), d).value();
+  REQUIRE(rt.order() == 2);
+  const double rel = std::is_same_v<S, float> ? 1e-5 : 1e-13;
+  for (double fq : {0.0, 0.1, 1.0, 1e3}) {
+    INFO("f = " << fq);
+    const std::complex<double> s(0, 2 * std::numbers::pi * fq);
+    const std::complex<double> ref = 1.0 / (s + 1.0) + 3.0 / (s + 2.0) + 0.5;
+    const std::complex<double> g = frequency_response(rt, S(fq)).value();
+    CHECK(std::abs(g - ref) <= rel * std::abs(ref));
+    CHECK(std::abs(g - std::complex<double>(frequency_response(fixed, S(fq)).value())) <= rel * std::abs(ref));
+  }
+  CHECK(double(dc_gain(rt).value()) == Approx(1 + 1.5 + 0.5).epsilon(rel));
+  CHECK(pole_error(poles(rt), {-1.0, -2.0}) < rel);
+  CHECK(poles(rt).size() == 2);
+  CHECK(is_stable(rt));
+  CHECK_FALSE(is_stable(rt, S(1.5)));  // s = −1 is not left of −1.5
+}
+
+TEMPLATE_TEST_CASE("A run-time-order model fails as the fixed-order one: poles on the point, f out of range",
+                   "[model][analysis]", float, double) {
+  using S = TestType;
+  const S T = S(1) / S(3000);  // Nyquist 1500 Hz
+  const S inf = std::numeric_limits<S>::infinity();
+  const auto same_error = [](const auto& a, const auto& b) {
+    REQUIRE_FALSE(a.ok());
+    REQUIRE_FALSE(b.ok());
+    CHECK(a.error().code == b.error().code);
+    CHECK(std::string(a.error().what()) == std::string(b.error().what()));
+    return a.error().code;
+  };
+  // F = (1 + q⁻¹)(1 − 0.5 q⁻¹): a pole at z = −1, on the point at Nyquist.
+  const auto nyq = realise_minimal<4>(poly<S>({1, 0.3}), poly<S>({1, 0.5, -0.5}), 0, T).value();
+  REQUIRE(nyq.order() == 2);
+  const auto nyq_fixed = fixed_copy<2>(nyq);
+  const S nyquist = S(1) / (S(2) * T);
+  CHECK(same_error(frequency_response(nyq, nyquist), frequency_response(nyq_fixed, nyquist)) == ErrorCode::rank_deficient);
+  CHECK_THAT(std::string(frequency_response(nyq, nyquist).error().what()), Catch::Contains("a pole at f = 1500 Hz"));
+  CHECK(same_error(magnitude(nyq, nyquist), magnitude(nyq_fixed, nyquist)) == ErrorCode::rank_deficient);
+  CHECK(frequency_response(nyq, S(1000)).ok());
+  // F = (1 − q⁻¹)(1 − 0.5 q⁻¹): a pole at z = 1, no static gain.
+  const auto integ = realise_minimal<4>(poly<S>({1, 0.3}), poly<S>({1, -1.5, 0.5}), 1, T).value();
+  REQUIRE(integ.order() == 2);
+  const auto integ_fixed = fixed_copy<2>(integ);
+  CHECK(same_error(dc_gain(integ), dc_gain(integ_fixed)) == ErrorCode::rank_deficient);
+  CHECK(same_error(frequency_response(integ, S(0)), frequency_response(integ_fixed, S(0))) == ErrorCode::rank_deficient);
+  CHECK_FALSE(is_stable(integ));
+  // Frequencies outside [0, fs/2]: the same codes and messages.
+  S above = nyquist;
+  for (int i = 0; i < 16; ++i) above = std::nextafter(above, inf);
+  for (S bad : {above, S(1501), S(-1), std::numeric_limits<S>::quiet_NaN(), inf, -inf}) {
+    INFO("f = " << bad);
+    const ErrorCode code = same_error(frequency_response(nyq, bad), frequency_response(nyq_fixed, bad));
+    CHECK(code == (std::isfinite(bad) ? ErrorCode::invalid_argument : ErrorCode::non_finite));
+    same_error(phase(nyq, bad), phase(nyq_fixed, bad));
+  }
+  // Continuous: an integrator at s = 0 inside a capacity of 4.
+  Mat<S, 1, 1> zero = Mat<S, 1, 1>::Zero(), one = Mat<S, 1, 1>::Ones();
+  const auto ci = ContinuousStateSpace<S, up_to<4>>::make(zero, one, one, zero).value();
+  const auto ci_fixed = ContinuousStateSpace<S, 1>::make(zero, one, one, zero).value();
+  CHECK(same_error(frequency_response(ci, S(0)), frequency_response(ci_fixed, S(0))) == ErrorCode::rank_deficient);
+  CHECK(same_error(dc_gain(ci), dc_gain(ci_fixed)) == ErrorCode::rank_deficient);
+  CHECK(same_error(frequency_response(ci, S(-1)), frequency_response(ci_fixed, S(-1))) == ErrorCode::invalid_argument);
+}
+
+TEMPLATE_TEST_CASE("Analysis of a run-time-order model is heap-free (operator new and Eigen's own check)",
+                   "[model][analysis]", float, double) {
+  using S = TestType;
+  const auto rt = realise_minimal<8>(poly<S>({7.56088, -7.5816, 0.2708}), poly<S>({1, -1.2872, 0.29768}), 3,
+                                     S(1.0 / 4000)).value();  // 5 states in 8: Eigen's large-product path
+  REQUIRE(rt.order() == 5);
+  const auto c = ContinuousStateSpace<S, up_to<8>>::make(rt.A(), rt.B(), rt.C(), rt.D()).value();
+  g_eigen_assert_failures = 0;
+  long news = -1;
+  std::complex<S> h{}, hc{};
+  S mag = 0;
+  int rank_c = -1, rank_o = -1;
+  bool stable = false, refused = false;
+  {
+    test::CountingNew guard;
+    Eigen::internal::set_is_malloc_allowed(false);
+    h = frequency_response(rt, S(50)).value();
+    hc = frequency_response(c, S(50)).value();
+    mag = magnitude(rt, S(400)).value();
+    refused = !frequency_response(rt, S(2500)).ok();  // the error path too
+    stable = is_stable(rt);
+    rank_c = controllability(rt).rank;
+    rank_o = observability(rt).rank;
+    (void)dc_gain(rt);
+    Eigen::internal::set_is_malloc_allowed(true);
+    news = guard.count();
+  }
+  CHECK(news == 0);
+  CHECK(g_eigen_assert_failures == 0);
+  const double T = 1.0 / 4000;
+  const std::complex<double> ref = by_hand({7.56088, -7.5816, 0.2708}, {1, -1.2872, 0.29768}, 3, 50, T);
+  CHECK(std::abs(std::complex<double>(h) - ref) <= (std::is_same_v<S, float> ? 1e-4 : 1e-10) * std::abs(ref));
+  CHECK(std::abs(hc) > S(0));
+  CHECK(double(mag) == Approx(std::abs(by_hand({7.56088, -7.5816, 0.2708}, {1, -1.2872, 0.29768}, 3, 400, T)))
+                           .epsilon(1e-4));
+  CHECK(refused);
+  CHECK(stable);
+  const auto same = fixed_copy<5>(rt);
+  CHECK(rank_c == controllability(same).rank);
+  CHECK(rank_o == 5);  // the observable form's O is unit lower triangular
+  // The guard itself works: a std::vector allocates.
+  {
+    test::CountingNew guard;
+    std::vector<int> v(3);
+    CHECK(guard.count() == 1);
+    CHECK(v.size() == 3);
+  }
 }

@@ -7,8 +7,8 @@
 /// |--------------------------------|----------------------------------|-------------------------|
 /// | `poles(sys)`                   | eig(A)                           | eig(A)                  |
 /// | `is_stable(sys, margin)`       | every \|z\| < 1 − margin         | every Re s < −margin    |
-/// | `controllability_matrix(sys)`  | [B AB … Aᴺ⁻¹B]  (N × N·M)        | same                    |
-/// | `observability_matrix(sys)`    | [C; CA; …; CAᴺ⁻¹]  (N·P × N)     | same                    |
+/// | `controllability_matrix(sys)`  | [B AB … Aⁿ⁻¹B]  (n × n·M)        | same                    |
+/// | `observability_matrix(sys)`    | [C; CA; …; CAⁿ⁻¹]  (n·P × n)     | same                    |
 /// | `rank_report(matrix)`          | numerical rank, σ_max/σ_min (one-sided Jacobi SVD)         |
 /// | `dc_gain(sys)`                 | C (I − A)⁻¹ B + D                | −C A⁻¹ B + D            |
 /// | `frequency_response(sys, f)`   | C (zI − A)⁻¹ B + D, z = e^{jωT}  | same at s = jω          |
@@ -26,7 +26,12 @@
 ///
 /// The rank report's tolerance is Eigen/LAPACK's default, max(rows, cols)·ε·σ_max unless given;
 /// the condition number is σ_max/σ_min over min(rows, cols) singular values (∞ when σ_min = 0).
-/// Everything here is O(N³), noexcept and heap-free for fixed sizes. The decompositions are
+/// Every function takes a model of fixed order N or of run-time order n ≤ Max (N = `up_to<Max>`,
+/// core/types.hpp, e.g. from `realise_minimal<Max>`): the results then have the run-time sizes
+/// (n poles, an n × n·M controllability matrix) held inline with the capacity's storage.
+/// Everything here is O(n³), noexcept and heap-free for both (a fixed N is the same code as
+/// before capacities existed; a true `Eigen::Dynamic` matrix given to `rank_report` is copied
+/// once onto the heap). The decompositions are
 /// the kernels of model/detail/eigenvalues.hpp (poles) and model/detail/dense.hpp (complete-
 /// pivoting LU for the gains, one-sided Jacobi for the singular values), compiled once per
 /// scalar type rather than once per matrix size as Eigen's solvers would be.
@@ -62,13 +67,29 @@ struct RankReport {
 namespace detail {
 
 /// Singular values of `m`, largest first (one-sided Jacobi on the tall orientation,
-/// model/detail/dense.hpp). Heap-free for fixed sizes; a dynamic matrix is copied once.
+/// model/detail/dense.hpp). Heap-free for fixed sizes and for run-time sizes with a capacity
+/// (finite MaxRows/MaxCols, as `Mat<S, up_to<Max>, …>`); a true dynamic matrix is copied once.
 template <class Derived>
 [[nodiscard]] auto singular_values(const Eigen::MatrixBase<Derived>& m) noexcept {
   using S = typename Derived::Scalar;
   constexpr int R = Derived::RowsAtCompileTime;
   constexpr int C = Derived::ColsAtCompileTime;
-  if constexpr (R == Eigen::Dynamic || C == Eigen::Dynamic) {
+  constexpr int MaxR = Derived::MaxRowsAtCompileTime;
+  constexpr int MaxC = Derived::MaxColsAtCompileTime;
+  if constexpr ((R == Eigen::Dynamic || C == Eigen::Dynamic) && MaxR != Eigen::Dynamic && MaxC != Eigen::Dynamic) {
+    // The tall orientation has at most max(MaxR, MaxC) rows and min(MaxR, MaxC) columns.
+    constexpr int MaxTall = MaxR > MaxC ? MaxR : MaxC;
+    constexpr int MaxK = MaxR < MaxC ? MaxR : MaxC;
+    Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, MaxTall, MaxK> tall;
+    if (m.rows() >= m.cols()) {
+      tall = m;
+    } else {
+      tall = m.transpose();
+    }
+    Eigen::Matrix<S, Eigen::Dynamic, 1, Eigen::ColMajor, MaxK, 1> sv(tall.cols());
+    jacobi_singular_values(tall.data(), tall.rows(), tall.cols(), sv.data());
+    return sv;
+  } else if constexpr (R == Eigen::Dynamic || C == Eigen::Dynamic) {
     Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> tall;
     if (m.rows() >= m.cols()) {
       tall = m;
@@ -91,6 +112,13 @@ template <class Derived>
     return sv;
   }
 }
+
+/// A complex R×C matrix in magctl dimensions (a size, or a capacity `up_to<Max>`) with the
+/// storage order of `Mat`: for fixed sizes exactly `Eigen::Matrix<std::complex<S>, R, C>`.
+/// (`Mat` itself is for real scalars.)
+template <Scalar S, int R, int C>
+using ComplexMat = Eigen::Matrix<std::complex<S>, eigen_size<R>, eigen_size<C>, eigen_options<R, C>, capacity<R>,
+                                 capacity<C>>;
 
 }  // namespace detail
 
@@ -117,17 +145,20 @@ template <class Derived>
 
 /// Eigenvalues of A: the poles of a state-space model (z-plane or s-plane), by balancing,
 /// Hessenberg reduction and the Francis QR iteration (model/detail/eigenvalues.hpp). A
-/// complex pair is two consecutive entries; NaN entries if the iteration failed.
+/// complex pair is two consecutive entries; NaN entries if the iteration failed. `sys.order()`
+/// entries (a run-time count for a capacity model).
 template <class Sys>
-  requires requires(const Sys& s) { s.A(); typename Sys::scalar_type; }
-[[nodiscard]] Eigen::Matrix<std::complex<typename Sys::scalar_type>, Sys::states, 1> poles(const Sys& sys) noexcept {
+  requires requires(const Sys& s) { s.A(); s.order(); typename Sys::scalar_type; }
+[[nodiscard]] detail::ComplexMat<typename Sys::scalar_type, Sys::states, 1> poles(const Sys& sys) noexcept {
   using S = typename Sys::scalar_type;
   constexpr int N = Sys::states;
-  Mat<S, N, N> a = sys.A();
-  std::array<S, N> re{}, im{};
-  (void)detail::real_eigenvalues(a.data(), N, /*is_hessenberg=*/false, re.data(), im.data());
-  Eigen::Matrix<std::complex<S>, N, 1> p;
-  for (int i = 0; i < N; ++i) p[i] = std::complex<S>(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
+  const Index n = sys.order();
+  Mat<S, N, N> a = sys.A();  // n×n, contiguous column-major (a capacity's inline storage too)
+  std::array<S, capacity<N>> re{}, im{};
+  (void)detail::real_eigenvalues(a.data(), n, /*is_hessenberg=*/false, re.data(), im.data());
+  detail::ComplexMat<S, N, 1> p;
+  p.resize(n);  // a no-op for a fixed N (a size argument to a fixed 1×1 constructor is a value)
+  for (Index i = 0; i < n; ++i) p[i] = std::complex<S>(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
   return p;
 }
 
@@ -135,7 +166,7 @@ template <class Sys>
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] bool is_stable(const DiscreteStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
   const auto p = poles(sys);
-  for (Index i = 0; i < N; ++i)
+  for (Index i = 0; i < p.size(); ++i)
     if (!(std::abs(p[i]) < S(1) - margin)) return false;
   return true;
 }
@@ -144,22 +175,24 @@ template <Scalar S, int N, int M, int P>
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] bool is_stable(const ContinuousStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
   const auto p = poles(sys);
-  for (Index i = 0; i < N; ++i)
+  for (Index i = 0; i < p.size(); ++i)
     if (!(p[i].real() < -margin)) return false;
   return true;
 }
 
-/// [B AB A²B … Aᴺ⁻¹B], N × N·M.
+/// [B AB A²B … Aⁿ⁻¹B], n × n·M (N·M is a dimension too: up_to<Max·M> for N = up_to<Max>).
 template <class Sys>
-  requires requires(const Sys& s) { s.A(); s.B(); }
+  requires requires(const Sys& s) { s.A(); s.B(); s.order(); }
 [[nodiscard]] Mat<typename Sys::scalar_type, Sys::states, Sys::states * Sys::inputs> controllability_matrix(
     const Sys& sys) noexcept {
   using S = typename Sys::scalar_type;
   constexpr int N = Sys::states;
   constexpr int M = Sys::inputs;
+  const Index n = sys.order();
   Mat<S, N, N * M> c;
+  c.resize(n, n * M);
   Mat<S, N, M> blk = sys.B();
-  for (int i = 0; i < N; ++i) {
+  for (Index i = 0; i < n; ++i) {
     c.template middleCols<M>(i * M) = blk;
     const Mat<S, N, M> next = sys.A() * blk;
     blk = next;
@@ -167,17 +200,19 @@ template <class Sys>
   return c;
 }
 
-/// [C; CA; CA²; …; CAᴺ⁻¹], N·P × N.
+/// [C; CA; CA²; …; CAⁿ⁻¹], n·P × n.
 template <class Sys>
-  requires requires(const Sys& s) { s.A(); s.C(); }
+  requires requires(const Sys& s) { s.A(); s.C(); s.order(); }
 [[nodiscard]] Mat<typename Sys::scalar_type, Sys::states * Sys::outputs, Sys::states> observability_matrix(
     const Sys& sys) noexcept {
   using S = typename Sys::scalar_type;
   constexpr int N = Sys::states;
   constexpr int P = Sys::outputs;
+  const Index n = sys.order();
   Mat<S, N * P, N> o;
+  o.resize(n * P, n);
   Mat<S, P, N> blk = sys.C();
-  for (int i = 0; i < N; ++i) {
+  for (Index i = 0; i < n; ++i) {
     o.template middleRows<P>(i * P) = blk;
     const Mat<S, P, N> next = blk * sys.A();
     blk = next;
@@ -198,10 +233,6 @@ template <class Sys>
 }
 
 namespace detail {
-
-/// A complex matrix with Eigen's default storage order (`Mat` is for real scalars).
-template <Scalar S, int R, int C>
-using ComplexMat = Eigen::Matrix<std::complex<S>, R, C>;
 
 template <Scalar S, int P, int M>
 using GainType = std::conditional_t<(P == 1 && M == 1), S, Mat<S, P, M>>;
@@ -224,8 +255,8 @@ template <Scalar S, int N, int M, int P>
                                                     const Mat<S, P, M>& D, const char* what) noexcept {
   Mat<S, N, N> lu = x;
   Mat<S, N, M> xb = B;
-  std::array<Index, N> perm{};
-  if (!solve_full_pivot(lu.data(), N, xb.data(), M, perm.data()))
+  std::array<Index, capacity<N>> perm{};
+  if (!solve_full_pivot(lu.data(), lu.rows(), xb.data(), M, perm.data()))
     return make_error(ErrorCode::rank_deficient, "dc_gain: ", what,
                       " is singular (a pole at the DC point): the static gain is infinite");
   const Mat<S, P, M> g = C * xb + D;
@@ -237,18 +268,19 @@ template <Scalar S, int N, int M, int P>
 /// pole when the LU of point·I − A has a pivot ≤ 8 N ε (|point| + max|aᵢⱼ|) — the rule of
 /// `TransferFunction::frequency_response`, |F| ≤ 8 ε Σ|fᵢ|, on the matrix's scale — or one below
 /// n ε times the largest (FullPivLU's rank rule); e^{jπ} = −1 + 1.2·10⁻¹⁶ j is a pole at −1.
+/// n is A's run-time order (N, or at most the capacity of N = up_to<Max>).
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] Result<ResponseType<S, P, M>> response_at(std::complex<S> point, const Mat<S, N, N>& A,
                                                         const Mat<S, N, M>& B, const Mat<S, P, N>& C,
                                                         const Mat<S, P, M>& D, S freq_hz) noexcept {
   using Cx = std::complex<S>;
-  const ComplexMat<S, N, N> x = ComplexMat<S, N, N>::Identity() * point - A.template cast<Cx>();
-  ComplexMat<S, N, N> lu = x;
+  const Index n = A.rows();
+  ComplexMat<S, N, N> lu = ComplexMat<S, N, N>::Identity(n, n) * point - A.template cast<Cx>();
   ComplexMat<S, N, M> xb = B.template cast<Cx>();
-  std::array<Index, N> perm{};
-  bool invertible = solve_full_pivot(lu.data(), N, xb.data(), M, perm.data());
-  const S floor = S(8 * N) * std::numeric_limits<S>::epsilon() * (std::abs(point) + A.cwiseAbs().maxCoeff());
-  for (int k = 0; k < N; ++k)
+  std::array<Index, capacity<N>> perm{};
+  bool invertible = solve_full_pivot(lu.data(), n, xb.data(), M, perm.data());
+  const S floor = static_cast<S>(8 * n) * std::numeric_limits<S>::epsilon() * (std::abs(point) + A.cwiseAbs().maxCoeff());
+  for (Index k = 0; k < n; ++k)
     if (!(std::abs(lu(k, k)) > floor)) invertible = false;
   if (!invertible)
     return make_error(ErrorCode::rank_deficient, "frequency_response: a pole at f = ", freq_hz,
@@ -264,7 +296,8 @@ template <Scalar S, int N, int M, int P>
 /// Static gain C (I − A)⁻¹ B + D; Error (rank_deficient) when a pole sits at z = 1.
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] Result<detail::GainType<S, P, M>> dc_gain(const DiscreteStateSpace<S, N, M, P>& sys) noexcept {
-  return detail::static_gain<S, N, M, P>(Mat<S, N, N>::Identity() - sys.A(), sys.B(), sys.C(), sys.D(), "I - A");
+  return detail::static_gain<S, N, M, P>(Mat<S, N, N>::Identity(sys.order(), sys.order()) - sys.A(), sys.B(), sys.C(),
+                                         sys.D(), "I - A");
 }
 
 /// Static gain −C A⁻¹ B + D; Error (rank_deficient) when a pole sits at s = 0.
