@@ -9,6 +9,7 @@
 #include "magctl/control/repetitive.hpp"
 #include "magctl/control/repetitive_design.hpp"
 #include "magctl/model/presets/mou2002.hpp"
+#include "magctl/model/realisation.hpp"
 #include "magctl/model/state_space.hpp"
 #include "magctl/model/transfer_function.hpp"
 #include "support/check.hpp"
@@ -43,6 +44,20 @@ std::vector<double> block_rms(double kr, int lead, int blocks) {
     }
   }
   return out;
+}
+
+/// G(e^{jθ}) = B(w)/F(w) w³ at w = e^{−jθ}: the thesis plant written out term by term (the oracle).
+std::complex<double> thesis_plant_by_hand(double theta) {
+  const std::complex<double> w = std::polar(1.0, -theta);
+  return (7.56088 - 7.5816 * w + 0.2708 * w * w) / (1.0 - 1.2872 * w + 0.29768 * w * w) * w * w * w;
+}
+
+/// The thesis plant as identification hands it over: the minimal realisation of B/F with its
+/// 3-sample dead time, 5 states in a run-time-order model of capacity 8.
+template <class S>
+DiscreteStateSpace<S, up_to<8>, 1, 1> run_time_order_plant() {
+  return made(realise_minimal<8>(mou::transfer_numerator<S>(), mou::transfer_denominator<S>(), mou::transfer_dead_time,
+                                 S(1) / S(4000)));
 }
 
 }  // namespace
@@ -154,4 +169,79 @@ TEST_CASE("check_repetitive works in float", "[repetitive_design]") {
                                         RepetitiveParams<double, 1>{.period = 80, .gain = 0.05, .lead = 2}));
   CHECK(rf.margin == Approx(rd.margin).margin(1e-4));
   CHECK_FALSE(check_repetitive(g, c, RepetitiveParams<float, 1>{.period = 80, .gain = 0.05f, .lead = 0}).ok());
+}
+
+TEST_CASE("A run-time-order plant (realise_minimal<8>): the same learning path and checks as the fixed one",
+          "[repetitive_design]") {
+  const auto rt = run_time_order_plant<double>();
+  REQUIRE(rt.order() == 5);
+  const auto g = mou::faithful_state_space<double>();  // fixed 5 states: controllable form + delay chain
+  const auto c = pid_response(loop_pid());
+  const auto path_rt = learning_path<double>(rt, c);
+  const auto path_fixed = learning_path<double>(g, c);
+  for (double theta : {pi / 80, 2 * pi / 80, 0.3, 1.0, 2.5, pi}) {
+    CAPTURE(theta);
+    const std::complex<double> gh = thesis_plant_by_hand(theta);
+    const std::complex<double> p = gh / (1.0 + gh * c(theta));  // P = G/(1 + G C)
+    CHECK(std::abs(path_rt(theta) - p) <= 1e-10 * std::abs(p));
+    CHECK(std::abs(path_rt(theta) - path_fixed(theta)) <= 1e-10 * std::abs(p));
+  }
+  CHECK(std::abs(path_rt(0.0)) == 0.0);  // the integrator's infinite C at DC
+  struct Case { double kr; int lead; };
+  const Case cases[] = {{0.05, 2}, {0.1, 2}, {0.05, 4}, {0.05, 0}, {0.1, 0}, {0.2, 2}, {0.05, 6}};
+  int accepted = 0;
+  for (const Case& cs : cases) {
+    CAPTURE(cs.kr, cs.lead);
+    const RepetitiveParams<double, 1> rc{.period = 80, .gain = cs.kr, .lead = cs.lead};
+    const auto a = check_repetitive(rt, c, rc);  // Hz from the model's own sample time
+    const auto b = check_repetitive(g, c, rc);
+    REQUIRE(a.ok() == b.ok());
+    if (a.ok()) {
+      ++accepted;
+      CHECK(a.value().margin == Approx(b.value().margin).margin(1e-9));
+      CHECK(a.value().worst_frequency_hz == Approx(b.value().worst_frequency_hz).margin(1e-6));
+      CHECK(a.value().points == b.value().points);
+    } else {
+      CHECK(a.error().code == ErrorCode::unstable);
+      CHECK(b.error().code == ErrorCode::unstable);
+      CHECK(mentions(a.error(), "Hz"));
+    }
+  }
+  CHECK(accepted == 3);  // as the fixed model's, which simulation confirms (test above)
+}
+
+TEST_CASE("A run-time-order plant in float: check_repetitive as the fixed one", "[repetitive_design]") {
+  const auto rt = run_time_order_plant<float>();
+  const auto g = mou::faithful_state_space<float>();
+  const PidParams<float> p{.kp = 0.01f, .ki = 20, .sample_time = 1.0f / 4000};
+  const auto c = pid_response(p);
+  const RepetitiveParams<float, 1> good{.period = 80, .gain = 0.05f, .lead = 2};
+  const auto a = made(check_repetitive(rt, c, good));
+  const auto b = made(check_repetitive(g, c, good));
+  CHECK(a.margin == Approx(b.margin).margin(1e-4));
+  CHECK(a.worst_frequency_hz == Approx(b.worst_frequency_hz).margin(1.0));
+  const auto bad = check_repetitive(rt, c, RepetitiveParams<float, 1>{.period = 80, .gain = 0.05f, .lead = 0});
+  REQUIRE_FALSE(bad.ok());
+  CHECK(bad.error().code == ErrorCode::unstable);
+}
+
+TEST_CASE("suggest_repetitive on a run-time-order plant: the fixed one's lead and gain", "[repetitive_design][long]") {
+  const auto rt = run_time_order_plant<double>();
+  const auto g = mou::faithful_state_space<double>();
+  const auto c = pid_response(loop_pid());
+  const std::array<double, 2> q{0.5, 0.25};
+  RepetitiveDesignOptions<double> o;
+  o.grid = 1024;  // a coarser grid than the default: the comparison, not the design, is tested
+  const auto a = made(suggest_repetitive<double, 1>(rt, c, 80.0, q, o));
+  const auto b = made(suggest_repetitive<double, 1>(g, c, 80.0, q, o));
+  INFO("m = " << a.lead << ", kr = " << a.gain << ", margin " << a.report.margin);
+  CHECK(a.lead == b.lead);
+  CHECK(a.gain == Approx(b.gain).epsilon(1e-6));
+  CHECK(a.report.margin == Approx(b.report.margin).margin(1e-6));
+  CHECK(a.report.margin >= 0.1 - 1e-9);
+  RepetitiveDesignOptions<double> strict = o;
+  strict.min_margin = 0.5;
+  const auto no = suggest_repetitive<double, 1>(rt, c, 80.0, q, strict);
+  REQUIRE_FALSE(no.ok());
+  CHECK(no.error().code == suggest_repetitive<double, 1>(g, c, 80.0, q, strict).error().code);
 }

@@ -30,8 +30,10 @@
 /// whose margin is at least `min_margin` (a scan of 200 gains up to 2/max|P|, refined by
 /// bisection).
 ///
-/// The plant is a `DiscreteStateSpace<S, N, 1, 1>`, a `TransferFunction`, or any callable
-/// θ → std::complex<S> (θ = ωT in rad/sample); the controller any callable θ → C(e^{jθ})
+/// The plant is a `DiscreteStateSpace<S, N, 1, 1>` of fixed order N or of run-time order
+/// (N = `up_to<Max>`, as `realise_minimal<Max>` returns for an identified model), a
+/// `TransferFunction`, or any callable θ → std::complex<S> (θ = ωT in rad/sample); the
+/// controller any callable θ → C(e^{jθ})
 /// (`pid_response(params)` for `Pid`). Offline: O(grid · leads), may allocate nothing but is
 /// not meant for the sample loop.
 
@@ -114,6 +116,7 @@ template <Scalar S>
 }
 
 namespace detail {
+/// G(e^{jθ}) of a state-space plant; N is a fixed order or a capacity `up_to<Max>` (negative).
 template <Scalar S, int N>
 [[nodiscard]] std::complex<S> repetitive_plant_at(const DiscreteStateSpace<S, N, 1, 1>& g, S theta) noexcept {
   const S nyquist = S(1) / (S(2) * g.sample_time());
@@ -131,6 +134,7 @@ template <Scalar S, class F>
 [[nodiscard]] std::complex<S> repetitive_plant_at(const F& g, S theta) noexcept {
   return g(theta);
 }
+/// True for a SISO `DiscreteStateSpace` of any order, fixed or `up_to<Max>` (its sample time names Hz).
 template <class G>
 struct is_state_space : std::false_type {};
 template <Scalar S, int N>
