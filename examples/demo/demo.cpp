@@ -349,6 +349,14 @@ int main(int argc, char** argv) {
       path = "measured path";
     }
     const auto r = design_learning(g, c, manual, gains, rc_margin);
+    // The learning path P = G/(1 + G C) at the lowest frequency checked (f/2) and at f.
+    auto p_at = [&](double hz) {
+      const double th = 2 * std::numbers::pi * hz / fs;
+      return g(th) / (1.0 + g(th) * c(th));
+    };
+    const auto p25 = p_at(f_ref / 2), p50 = p_at(f_ref);
+    std::printf("  memory (%s): P = %.3g at %.0f deg at 25 Hz, %.3g at %.0f deg at 50 Hz\n", name.c_str(), std::abs(p25),
+                std::arg(p25) * 180 / std::numbers::pi, std::abs(p50), std::arg(p50) * 180 / std::numbers::pi);
     if (!r) {
       std::printf("  memory (%s, %s, N = %.0f): %.*s: no memory\n", name.c_str(), path, manual.period,
                   int(r.error().what().size()), r.error().what().data());
@@ -362,6 +370,9 @@ int main(int argc, char** argv) {
     std::printf("\n");
     return {r->learning, {}};
   };
+  std::printf("  PID suggested: kp %.3g, ki %.3g /s, kd %.3g s; behind the inverse (on the compensated model): kp %.3g, ki %.3g /s, kd %.3g s\n",
+              pid_sugg.params.kp, pid_sugg.params.ki, pid_sugg.params.kd, cpid_sugg.params.kp, cpid_sugg.params.ki,
+              cpid_sugg.params.kd);
   const double volts_per_um = 1 / std::abs(g_id);
   const std::span<const double> gains_c(rc_gains), gains_v(rc_gains_bare);
   auto cpid_i = take("PID + inverse PI", behind_inverse(cpid, comp.inverse));
