@@ -107,7 +107,6 @@ int main(int argc, char** argv) {
   double rc_margin = 0.01;
   double bare_injection_um = 2;  // the learning path's test sine without the inverse, um / |G(50 Hz)| in volts
   const std::vector<double> rc_gains{0.8, 1.0, 1.2};
-  std::vector<double> rc_gains_bare = rc_gains;
   Rig rig;
   int nb = 2, nf = 1, nk = 0, design_delay = 1, cdesign_delay = 1, pi_degree = 3;
   double st_scale = 1;
@@ -126,14 +125,6 @@ int main(int argc, char** argv) {
     else if (a == "--rc-model") rc_measured = false;
     else if (a == "--rc-margin" && i + 1 < argc) rc_margin = std::atof(argv[++i]);
     else if (a == "--rc-injection" && i + 1 < argc) bare_injection_um = std::atof(argv[++i]);
-    else if (a == "--rc-gains-bare" && i + 1 < argc) {
-      rc_gains_bare.clear();
-      for (char* p = argv[++i]; *p;) {
-        rc_gains_bare.push_back(std::strtod(p, &p));
-        if (*p == ',') ++p;
-        else break;
-      }
-    }
     else if (a == "--pi" && i + 3 < argc) pi_volts = std::atof(argv[++i]), pi_top = std::atof(argv[++i]), pi_degree = std::atoi(argv[++i]);
     else if (a == "--budget" && i + 1 < argc) budget = std::atoi(argv[++i]);
     else if (a == "--no-plot") plots = false;
@@ -149,7 +140,7 @@ int main(int argc, char** argv) {
     } else if (a == "--tune-s" && i + 1 < argc) tune_s = std::atof(argv[++i]);
     else if (a == "--quick") budget = 40, rig.duration_s = 1.5;
     else {
-      std::fprintf(stderr, "usage: magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick] [--fidelity-traces] [--rc KR M KRV MV] [--rc-margin M] [--rc-model]\n");
+      std::fprintf(stderr, "usage: magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick] [--fidelity-traces] [--rc KR M KRV MV] [--rc-margin M] [--rc-model] [--rc-injection UM]\n");
       return 2;
     }
   }
@@ -374,7 +365,7 @@ int main(int argc, char** argv) {
               pid_sugg.params.kp, pid_sugg.params.ki, pid_sugg.params.kd, cpid_sugg.params.kp, cpid_sugg.params.ki,
               cpid_sugg.params.kd);
   const double volts_per_um = 1 / std::abs(g_id);
-  const std::span<const double> gains_c(rc_gains), gains_v(rc_gains_bare);
+  const std::span<const double> gains(rc_gains);
   auto cpid_i = take("PID + inverse PI", behind_inverse(cpid, comp.inverse));
   auto cbl_i = take("boundary-layer SMC + inverse PI", behind_inverse(cbl, comp.inverse));
   auto cvg_i = take("variable-gain SMC + inverse PI", behind_inverse(cvg, comp.inverse));
@@ -408,8 +399,8 @@ int main(int argc, char** argv) {
   // A memory on `fb` (no feed-forward) or behind the inverse (`behind`), and its rows.
   auto memory_rows = [&](const char* name, const char* base, const auto& fb, bool behind, int pv,
                          const ImpulseResponse* linear = nullptr) {
-    const auto d = behind ? memory_for(name, fb, behind_c, cid.poly, manual_c, 2.0, gains_c, linear)
-                          : memory_for(name, fb, actuator, id.poly, manual_v, bare_injection_um * volts_per_um, gains_v,
+    const auto d = behind ? memory_for(name, fb, behind_c, cid.poly, manual_c, 2.0, gains, linear)
+                          : memory_for(name, fb, actuator, id.poly, manual_v, bare_injection_um * volts_per_um, gains,
                                        linear);
     if (!d.learning) {
       for (double a : mou::reference_amplitudes_um<double>) rows.push_back({name, a, {}, "", d.why});
