@@ -41,6 +41,15 @@ std::array<S, period> sine_table(double amplitude) {
   return t;
 }
 
+/// Keeps a value alive without claiming to change it: the input-only DoNotOptimize. The
+/// read-write overload (GCC: an asm with "+m,r") corrupted the float loop's y when y is fed
+/// back to the controller (GCC 12 at -O1 and -O3: the plant output 0 or 109 µm and a 38 ns
+/// "sample"; -O2, clang and "+m" alone were right).
+template <class S>
+inline void keep(const S& v) {
+  benchmark::DoNotOptimize(v);
+}
+
 template <class T>
 T made_or_exit(magctl::Result<T> r, const char* what) {
   if (!r.ok()) {
@@ -85,7 +94,7 @@ void run_loop(benchmark::State& state, Plant& plant) {
   for (auto _ : state) {
     const S u = ctrl.step(r[i], y);
     y = plant.step(u);
-    benchmark::DoNotOptimize(y);
+    keep(y);
     i = i + 1 == period ? 0 : i + 1;
   }
   state.SetItemsProcessed(state.iterations());
@@ -98,7 +107,7 @@ void ja_plant_bench(benchmark::State& state) {
   std::size_t i = 0;
   for (auto _ : state) {
     S y = plant.step(u[i]);
-    benchmark::DoNotOptimize(y);
+    keep(y);
     i = i + 1 == period ? 0 : i + 1;
   }
   state.SetItemsProcessed(state.iterations());
@@ -131,7 +140,7 @@ void controller_bench(benchmark::State& state) {
   std::size_t i = 0;
   for (auto _ : state) {
     S u = ctrl.step(r[i], y[(i + 3) % period]);
-    benchmark::DoNotOptimize(u);
+    keep(u);
     i = i + 1 == period ? 0 : i + 1;
   }
   state.SetItemsProcessed(state.iterations());
