@@ -13,8 +13,9 @@
 ///
 /// With an exact inverse H⁻¹ of the actuator's static hysteresis H (volts → µm) followed by a
 /// unity-DC-gain linear stage L, the plant seen by c is L(H(H⁻¹(g v))) = g L v: the linear model
-/// c was designed for. So `gain` is the design model's DC gain g in µm/V (7.56 µm/V for the
-/// thesis's model), and c keeps its own units (µm in, V out).
+/// c was designed for. So `gain` is the design model's DC gain g in µm/V (B(1)/F(1) = 23.86 µm/V
+/// for the thesis's eq. 3.9; 7.56 is its first numerator coefficient, not its gain), and c keeps
+/// its own units (µm in, V out).
 ///
 /// **Hysteresis feed-forward** (inverse on the reference, feedback on the rest; Ge & Jouaneh,
 /// IEEE TCST 4 (1996); Al Janaideh 2023, "inverse compensation with feedback"):
