@@ -19,6 +19,7 @@
 #include <cstring>
 #include <string_view>
 
+#include "bare_repetitive.hpp"
 #include "control_cases.hpp"
 
 #include <magctl/control/repetitive.hpp>
@@ -58,28 +59,11 @@ struct RepetitivePid {
   S step(const Sample<S>& s) noexcept { return rc.step(s.r, s.y); }
 };
 
-/// The same PID and memory equation written bare, as the floor of the formulation: integer
-/// N, the 3-tap Q, lead m, one mirrored ring — no fractional tap, no clamps, no freeze, no
-/// non-finite guard, no preview, no flags. Parameters in memory, as the library's.
+/// bare_repetitive.hpp's memory on the same PID: the floor of the memory's formulation.
 template <class S>
 struct BareRepetitivePid {
-  static constexpr std::uint64_t cap = 128, mask = cap - 1;
-  Pid<S> pid = Pid<S>::make(pid_params<S>()).value();
-  std::uint64_t read_offset = 80 + 1, lead = 3, k = 0;
-  S q0 = S(0.5), q1 = S(0.25), kr = S(0.05);
-  std::array<S, 2 * cap> ring{};
-  S step(const Sample<S>& s) noexcept {
-    const S u_fb = pid.step(s.r, s.y);
-    const S* p = ring.data() + ((k - read_offset) & mask);
-    const S u_rc = q1 * p[0] + q0 * p[1] + q1 * p[2];
-    ring[k & mask] = u_rc;
-    const std::uint64_t slot = (k - lead) & mask;
-    const S v = ring[slot] + kr * (s.r - s.y);
-    ring[slot] = v;
-    ring[slot + cap] = v;
-    ++k;
-    return u_fb + u_rc;
-  }
+  BareRepetitive<Pid<S>, S> rc{Pid<S>::make(pid_params<S>()).value()};
+  S step(const Sample<S>& s) noexcept { return rc.step(s.r, s.y); }
 };
 
 template <class Case, class S>

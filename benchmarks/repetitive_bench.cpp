@@ -1,7 +1,8 @@
 // Per-sample cost of the plug-in repetitive memory (control/repetitive.hpp): `Repetitive<Pid>`
 // beside the same `Pid` alone, measured in the same run, float and double, with Q of 3 taps
 // (QHalf = 1) and 5 taps (QHalf = 2), an integer period (80: 50 Hz at 4 kHz) and a fractional
-// one (4000/47). Target: the memory adds ≤ 5 ns and ≤ 30 instructions per step.
+// one (4000/47). Target: the memory adds ≤ 5 ns and ≤ 30 instructions per step. The
+// `bare` row is the memory's equation without its guards (bare_repetitive.hpp), the floor.
 //
 // Both objects live for the whole run and their address escapes (the state goes through
 // memory each sample, as in a control task); each step reads a varying (r, y) sample from a
@@ -32,6 +33,7 @@
 #include <string>
 #include <type_traits>
 
+#include "bare_repetitive.hpp"
 #include "magctl/control/pid.hpp"
 #include "magctl/control/repetitive.hpp"
 #include "magctl/model/presets/mou2002.hpp"
@@ -86,6 +88,13 @@ struct WithMemory {
   }
   Repetitive<Pid<S>, S, 128, QHalf> c =
       Repetitive<Pid<S>, S, 128, QHalf>::make(Pid<S>::make(pid_params<S>()).value(), params()).value();
+  S step(S r, S y) noexcept { return c.step(r, y); }
+};
+
+/// The same memory equation written bare (bare_repetitive.hpp): no guards.
+template <class S>
+struct BareMemory {
+  bench::BareRepetitive<Pid<S>, S> c{Pid<S>::make(pid_params<S>()).value()};
   S step(S r, S y) noexcept { return c.step(r, y); }
 };
 
@@ -149,6 +158,7 @@ void register_scalar() {
   benchmark::RegisterBenchmark(("RepetitivePid" + s + "/memory_q3_n80").c_str(), time_memory<WithMemory<S, 1, 0>, S>);
   benchmark::RegisterBenchmark(("RepetitivePid" + s + "/memory_q3_n85.1").c_str(), time_memory<WithMemory<S, 1, 1>, S>);
   benchmark::RegisterBenchmark(("RepetitivePid" + s + "/memory_q5_n80").c_str(), time_memory<WithMemory<S, 2, 0>, S>);
+  benchmark::RegisterBenchmark(("BareMemoryPid" + s + "/bare_q3_n80").c_str(), time_memory<BareMemory<S>, S>);
 }
 
 }  // namespace
