@@ -8,10 +8,14 @@
 //    it beside the thesis's eq. 3.9; fit a modified Prandtl–Ishlinskii model to a slow sweep and
 //    identify the actuator behind its inverse;
 // 3. design the observer and the controllers from the identified models with the library's
-//    design helpers, and tune the compensated one with NLopt;
+//    design helpers, each feedback kind without and behind the inverse, and tune the compensated
+//    one with NLopt; give each stable loop a period memory whose m and kr come from the small-gain
+//    check on its measured learning path;
 // 4. run every controller at 15, 20 and 30 µm, 50 Hz, on the actuator with 0.02 µm noise, 16-bit
-//    converters and one sample of computation delay;
-// 5. print one table, write CSV traces and PNG plots (gnuplot) to DIR.
+//    converters and one sample of computation delay; check that each memory row ends below its
+//    feedback-only row;
+// 5. print one table, write CSV traces and PNG plots (gnuplot) to DIR; run the learning
+//    controller on perturbed actuators and other references, and measure the ±4 V span.
 #include <cctype>
 #include <chrono>
 #include <cstdio>
