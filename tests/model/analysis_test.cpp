@@ -651,6 +651,36 @@ TEMPLATE_TEST_CASE("A continuous run-time-order model: C (jw I - A)^-1 B + D, dc
   CHECK(poles(rt).size() == 2);
   CHECK(is_stable(rt));
   CHECK_FALSE(is_stable(rt, S(1.5)));  // s = −1 is not left of −1.5
+  // (double only: a MIMO capacity model is one more set of sizes per scalar type.)
+  if constexpr (std::is_same_v<S, double>) {
+    // Two inputs, two outputs, 2 of 3 states: G = diag(1/(s + 1), 2/(s + 2)).
+    const Mat<S, 2, 2> i2 = Mat<S, 2, 2>::Identity();
+    const Mat<S, 2, 2> c2 = Mat<S, 2, 2>(Vec<S, 2>(S(1), S(2)).asDiagonal());
+    const auto mimo = ContinuousStateSpace<S, up_to<3>, 2, 2>::make(a, i2, c2, Mat<S, 2, 2>::Zero()).value();
+    const double w = 2 * std::numbers::pi * 0.5;
+    const auto gm = frequency_response(mimo, S(0.5)).value();
+    STATIC_REQUIRE(decltype(gm)::RowsAtCompileTime == 2);
+    CHECK(std::abs(std::complex<double>(gm(0, 0)) - 1.0 / std::complex<double>(1, w)) < 1e-12);
+    CHECK(std::abs(std::complex<double>(gm(1, 1)) - 2.0 / std::complex<double>(2, w)) < 1e-12);
+    CHECK(std::abs(std::complex<double>(gm(0, 1))) < 1e-15);
+    const Mat<S, 2, 2> g0 = dc_gain(mimo).value();
+    CHECK(g0(0, 0) == Approx(1.0));
+    CHECK(g0(1, 1) == Approx(1.0));
+    // [B AB] = [I A] is n × n·M = 2 × 4 inside a 3 × 6 capacity; [C; CA] is 4 × 2.
+    const auto ctrb = controllability_matrix(mimo);
+    STATIC_REQUIRE(decltype(ctrb)::MaxColsAtCompileTime == 6);
+    REQUIRE(ctrb.rows() == 2);
+    REQUIRE(ctrb.cols() == 4);
+    CHECK(ctrb(0, 2) == S(-1));
+    CHECK(ctrb(1, 3) == S(-2));
+    CHECK(ctrb(0, 3) == S(0));
+    const auto obsv = observability_matrix(mimo);
+    REQUIRE(obsv.rows() == 4);
+    REQUIRE(obsv.cols() == 2);
+    CHECK(obsv(3, 1) == S(-4));  // (C A)₂₂ = 2 · (−2)
+    CHECK(controllability(mimo).rank == 2);
+    CHECK(observability(mimo).full_rank);
+  }
 }
 
 TEMPLATE_TEST_CASE("A run-time-order model fails as the fixed-order one: poles on the point, f out of range",
