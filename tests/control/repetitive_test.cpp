@@ -169,7 +169,9 @@ TEMPLATE_TEST_CASE("Repetitive: make and set_params refuse bad parameters, namin
   bad([](auto& p) { p.gain = -1; }, "gain = -1");
   bad([](auto& p) { p.lead = 79; }, "lead = 79");
   bad([](auto& p) { p.lead = -1; }, "lead = -1");
-  bad([](auto& p) { p.q = {S(0.5), S(0.3)}; }, "must be 1");
+  bad([](auto& p) { p.q = {S(0.5), S(0.3)}; }, "(0, 1]");  // Q(1) = 1.1
+  bad([](auto& p) { p.q = {S(0.5), S(-0.25)}; }, "must lie in (0, 1]");
+  CHECK(R::make(Gain<S>{}, [&] { auto p = good; p.q = {S(0.49), S(0.245)}; return p; }()).ok());  // Q(1) = 0.98: a leak
   bad([](auto& p) { p.q = {S(2), S(-0.5)}; }, "|Q|");
   bad([](auto& p) { p.limit = 0; }, "limit");
   auto rc = made(R::make(Gain<S>{}, good));
@@ -253,6 +255,46 @@ TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise 
   CHECK(ss < 1.1 * predicted);
   CHECK(ss > 0.9 * predicted);  // nothing beats the noise
   CHECK(ss < ss_alone / 20);
+}
+
+TEMPLATE_TEST_CASE("Repetitive: a leaky Q (Q(1) = 0.9) leaves the predicted residual at each harmonic", "[repetitive]",
+                   float, double) {
+  using S = TestType;
+  // The loop of the previous case without noise, Q = 0.9 [0.02 0.96 0.02]: the memory no longer
+  // cancels a harmonic; it leaves |G S (1 − Q)/(1 − Q (1 − kr e^{jθm} P))| d_h of it.
+  const double n = 80, kr = 0.1, qa = 0.02, rho = 0.9;
+  const int m = 3;
+  Loop<S> loop;
+  auto rc = made(Repetitive<Pid<S>>::make(made(Pid<S>::make(loop_pid<S>())),
+                                          {.period = S(n), .gain = S(kr), .lead = m,
+                                           .q = {S(rho * (1 - 2 * qa)), S(rho * qa)}}));
+  std::vector<double> e;
+  for (int k = 0; k < 200 * 80; ++k) {
+    const double th = 2 * pi * k / n;
+    const S d = S(0.5 * std::sin(th) + 0.2 * std::sin(3 * th + 1));
+    const S y = loop.y();
+    loop.apply(rc.step(S(0), y) + d);
+    e.push_back(-static_cast<double>(y));
+  }
+  const double ss = rms(e, e.size() - 20 * 80, e.size());
+  const auto g = presets::mou2002::faithful_state_space<double>();
+  double predicted2 = 0, alone2 = 0;
+  for (auto [h, amp] : {std::pair{1, 0.5}, std::pair{3, 0.2}}) {
+    const double th = 2 * pi * h / n;
+    const std::complex<double> gz = frequency_response(g, th * 4000 / (2 * pi)).value();
+    const std::complex<double> zi = std::polar(1.0, -th);
+    const std::complex<double> c = 0.01 + 20.0 / 4000 / 2 * (1.0 + zi) / (1.0 - zi);
+    const std::complex<double> sens = 1.0 / (1.0 + gz * c), p = gz * sens;
+    const double qv = rho * (1 - 2 * qa + 2 * qa * std::cos(th));
+    const std::complex<double> s_rc = sens * (1 - qv) / (1.0 - qv * (1.0 - kr * std::polar(1.0, th * m) * p));
+    predicted2 += std::norm(gz * s_rc * amp) / 2;
+    alone2 += std::norm(gz * sens * amp) / 2;
+  }
+  const double predicted = std::sqrt(predicted2), alone = std::sqrt(alone2);
+  INFO("steady rms " << ss << " um, predicted " << predicted << ", PI alone (predicted) " << alone);
+  CHECK(ss == Approx(predicted).epsilon(0.02));
+  CHECK(predicted < alone / 3);  // still learns most of it
+  CHECK(predicted > 0.01);       // and the leak is visible: the test can tell
 }
 
 TEMPLATE_TEST_CASE("Repetitive: a fractional period (4000/47 samples) converges", "[repetitive]", float, double) {

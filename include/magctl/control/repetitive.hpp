@@ -6,7 +6,7 @@
 ///
 ///     u(k)    = u_fb(k) + u_rc(k),         u_fb(k) = C.step(r(k), y(k)),   e = r − y
 ///     u_rc(k) = Q(z) · [ u_rc(k − N) + kr · e(k − N + m) ]
-///     Q(z)    = q0 + Σ_{i=1..H} q_i (z^i + z^−i)          (zero phase, symmetric, Q(1) = 1)
+///     Q(z)    = q0 + Σ_{i=1..H} q_i (z^i + z^−i)          (zero phase, symmetric, 0 < Q(1) ≤ 1)
 ///
 /// The internal model 1/(1 − z^−N) is Inoue et al. 1981 (Proc. 8th IFAC World Congress) and Hara,
 /// Yamamoto, Omata & Nakano 1988 (IEEE TAC 33(7), eq. 1–3: repetitive control with a low-pass
@@ -22,6 +22,14 @@
 ///
 /// control/repetitive_design.hpp evaluates it (`check_repetitive`) and proposes m and kr
 /// (`suggest_repetitive`).
+///
+/// Q(1) = 1 holds a constant, and at the harmonics Q(e^{jω_k}) ≈ 1 the error tends to 0. A
+/// scaled Q, Q(1) = ρ < 1 (Hara et al.'s "modified" memory with a leak), trades that for
+/// robustness: |R| ≤ ρ |1 − kr e^{jωm} P| can stay below 1 where P's phase leaves ±90° (an
+/// integrating C makes P ≈ jω/ki near DC, where no ρ = 1 design passes), and the steady error
+/// at a harmonic is the feedback loop's times
+///
+///     (1 − Q) / (1 − Q (1 − kr e^{jωm} P))          (from u_rc = Q (u_rc + kr e^{jωm} e) there)
 ///
 /// ## Implementation
 /// The memory holds s(t) = u_rc(t) + kr e(t + m): at tick k the new error completes
@@ -45,7 +53,7 @@
 /// | N      | period in samples, fs/f (80 at 4 kHz, 50 Hz) | 2H + 2 ≤ N ≤ MaxPeriod, real |
 /// | kr     | learning gain, actuator per output unit (V/µm) | 0 ≤ kr, finite             |
 /// | m      | phase lead, samples                          | 0 ≤ m ≤ ⌊N⌋ − H − 1         |
-/// | q_i    | Q's taps q0 … qH                              | finite, Q(1) = 1, max|Q| ≤ 1 |
+/// | q_i    | Q's taps q0 … qH                              | finite, 0 < Q(1) ≤ 1, max|Q| ≤ 1 |
 /// | limit  | bound on |u_rc|, actuator units              | > 0 (inf: none)               |
 /// | p      | reference preview the caller applies, samples | 0 ≤ p ≤ 15: e(k) = r(k) − y(k) |
 ///
@@ -309,9 +317,9 @@ class Repetitive {
       scale += S(2) * std::abs(p.q[i]);
     }
     const S tol = S(64) * std::numeric_limits<S>::epsilon() * scale;
-    if (!(std::abs(sum - S(1)) <= tol))
-      return make_error(ErrorCode::invalid_argument, "Repetitive: q0 + 2 (q1 + ... + qH) = ", sum,
-                        " must be 1 (Q(1) = 1: the memory must hold a constant)");
+    if (!(sum > tol) || !(sum <= S(1) + tol))
+      return make_error(ErrorCode::invalid_argument, "Repetitive: Q(1) = q0 + 2 (q1 + ... + qH) = ", sum,
+                        " must lie in (0, 1] (1: the memory holds a constant; below 1 it leaks)");
     constexpr int grid = 64 * (static_cast<int>(QHalf) + 1);
     for (int i = 0; i <= grid; ++i) {
       const S theta = std::numbers::pi_v<S> * static_cast<S>(i) / static_cast<S>(grid);

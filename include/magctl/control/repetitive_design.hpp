@@ -19,7 +19,8 @@
 ///
 /// **The DC point.** With an integrating C, P(1) = 0 and R(0) = Q(1) = 1: the memory's mean and
 /// the integrator can trade a constant between them, a mode at z = 1 that neither grows nor
-/// shows in e. The memory's poles lie near the harmonics e^{j2πk/N}, so the check evaluates
+/// shows in e. Near DC such a C makes P ≈ jω/ki, |1 − kr e^{jωm} P| > 1, and no design with
+/// Q(1) = 1 passes; a leaky Q, Q(1) = ρ < 1 (control/repetitive.hpp), bounds |R| by ρ there. The memory's poles lie near the harmonics e^{j2πk/N}, so the check evaluates
 /// ω from half the fundamental, π/N, to π (a uniform grid plus every harmonic exactly); R at
 /// ω = 0 is reported apart (`dc_value`).
 ///
