@@ -343,7 +343,15 @@ int main(int argc, char** argv) {
       g = measure_learning_path(fb, plant, c, a);
       path = "measured path";
     }
-    const auto r = design_learning(g, c, manual, gains, rc_margin);
+    // Q(1) = 1 first; where no kr passes (an integrating C makes P ≈ jω/ki near DC, where
+    // |1 − kr e^{jωm} P| > 1), a leaky Q: Q(1) = ρ bounds |R| by ρ there.
+    Learning l = manual;
+    auto r = design_learning(g, c, l, gains, rc_margin);
+    for (double rho : {0.98, 0.95, 0.9}) {
+      if (r) break;
+      l.dc = rho;
+      r = design_learning(g, c, l, gains, rc_margin);
+    }
     // The learning path P = G/(1 + G C) at the lowest frequency checked (f/2) and at f.
     auto p_at = [&](double hz) {
       const double th = 2 * std::numbers::pi * hz / fs;
@@ -353,12 +361,12 @@ int main(int argc, char** argv) {
     std::printf("  memory (%s): P = %.3g at %.0f deg at 25 Hz, %.3g at %.0f deg at 50 Hz\n", name.c_str(), std::abs(p25),
                 std::arg(p25) * 180 / std::numbers::pi, std::abs(p50), std::arg(p50) * 180 / std::numbers::pi);
     if (!r) {
-      std::printf("  memory (%s, %s, N = %.0f): %.*s: no memory\n", name.c_str(), path, manual.period,
+      std::printf("  memory (%s, %s, N = %.0f, Q(1) 1 ... 0.9): %.*s: no memory\n", name.c_str(), path, manual.period,
                   int(r.error().what().size()), r.error().what().data());
       return {std::nullopt, "no memory: no kr passes the check (design line above)"};
     }
-    std::printf("  memory (%s, %s, N = %.0f, q0 %.3f): m %d, kr %.3g (nominal alone %.3g); margin", name.c_str(), path,
-                manual.period, manual.q0, r->learning.lead, r->learning.gain, r->nominal_gain);
+    std::printf("  memory (%s, %s, N = %.0f, q0 %.3f, Q(1) %.2f): m %d, kr %.3g (nominal alone %.3g); margin", name.c_str(),
+                path, manual.period, manual.q0, r->learning.dc, r->learning.lead, r->learning.gain, r->nominal_gain);
     for (std::size_t i = 0; i < gains.size(); ++i) std::printf("%s%.3f", i ? " / " : " ", r->margins[i]);
     std::printf(" at gain");
     for (std::size_t i = 0; i < gains.size(); ++i) std::printf("%s%.2g", i ? " / " : " ", gains[i]);
@@ -445,9 +453,12 @@ int main(int argc, char** argv) {
               &cvg_linear);
   const char* const st_name = "super-twisting SMC";
   run_all(st_name, "super-twisting", st, preview);
-  memory_rows("super-twisting SMC + repetitive", st_name, st, false, preview);
+  // Not compared with its feedback-only row: the super-twisting law is not linear in e (√|s| and
+  // an integrated sign), so the small-gain design, made on a measured describing function, does
+  // not promise the memory helps.
+  memory_rows("super-twisting SMC + repetitive", "", st, false, preview);
   run_all("super-twisting SMC + inverse PI", nullptr, cst_i, cpreview);
-  memory_rows("super-twisting SMC + inverse PI + repetitive", "super-twisting SMC + inverse PI", cst, true, cpreview);
+  memory_rows("super-twisting SMC + inverse PI + repetitive", "", cst, true, cpreview);
   const char* const tuned_name = "tuned SMC + inverse PI";
   run_all(tuned_name, "tuned-compensated", compensated, cpreview);
   run_all("tuned SMC + inverse PI + repetitive", "tuned-compensated-repetitive", compensated_rc, cpreview, tuned_name);
@@ -473,7 +484,9 @@ int main(int argc, char** argv) {
   std::printf("no memory on the thesis PID or the thesis SMC: the one is unstable with the loop's sample of delay, the\n"
               "other chatters between the limits (saturated most of the time); a memory cannot fix either, and\n"
               "it stops learning while the command is saturated. The tuned SMC is tuned behind the inverse only:\n"
-              "without it, the same law is the boundary-layer SMC.\n");
+              "without it, the same law is the boundary-layer SMC. Q(1) below 1: a leaky memory, where no design\n"
+              "with Q(1) = 1 passes the check (an integrating law). The super-twisting rows are not checked\n"
+              "against their feedback-only rows: the law is not linear in e, and the small-gain design does not apply.\n");
   // The memory learns what repeats every period: in steady state each memory row must be below
   // the same controller without it.
   {

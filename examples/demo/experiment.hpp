@@ -366,7 +366,9 @@ struct Learning {
   int lead = 0;     ///< m, samples
   double limit = 0; ///< |u_rc| bound
   double period = fs / f_ref;  ///< N, samples
-  double q0 = 0.5;             ///< Q = [q1, q0, q1], q1 = (1 − q0)/2: 0.5 is [1/4, 1/2, 1/4], 1 is Q = 1
+  double q0 = 0.5;             ///< Q = ρ [q1, q0, q1], q1 = (1 − q0)/2: 0.5 is [1/4, 1/2, 1/4], 1 is Q = ρ
+  double dc = 1;               ///< ρ = Q(1): 1 holds a constant, below 1 the memory leaks
+  [[nodiscard]] std::array<double, 2> q() const noexcept { return {dc * q0, dc * (1 - q0) / 2}; }
 };
 template <Controller C>
 [[nodiscard]] auto with_learning(C c, const Learning& l, int preview) {
@@ -376,7 +378,7 @@ template <Controller C>
   p.lead = l.lead;
   p.limit = l.limit;
   p.preview = preview;
-  p.q = {l.q0, (1 - l.q0) / 2};
+  p.q = l.q();
   return make_repetitive<256>(std::move(c), p);
 }
 
@@ -475,7 +477,7 @@ struct LearningDesign {
   auto plant = [&g](double gain) {
     return [&g, gain](double theta) noexcept { return gain * g(theta); };
   };
-  const std::array<double, 2> q{memory.q0, (1 - memory.q0) / 2};
+  const std::array<double, 2> q = memory.q();
   RepetitiveDesignOptions<double> o;
   o.sample_rate_hz = fs;
   o.grid = 1024;
