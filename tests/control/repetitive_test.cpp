@@ -10,6 +10,7 @@
 #include <numbers>
 #include <random>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "magctl/control/observer_controller.hpp"
@@ -104,6 +105,23 @@ struct Loop {
 template <class S>
 PidParams<S> loop_pid() {
   return {.kp = S(0.01), .ki = S(20), .sample_time = S(1) / S(4000)};
+}
+
+// The oracle's pieces, written out independently of the memory: G(e^{jθ}) of the loop's plant
+// (model/analysis.hpp) and C(e^{jθ}) of `loop_pid` (Tustin integral: ki T/2 (1 + z⁻¹)/(1 − z⁻¹)).
+std::pair<std::complex<double>, std::complex<double>> loop_response(double th) {
+  static const auto g = presets::mou2002::faithful_state_space<double>();
+  const std::complex<double> gz = frequency_response(g, std::min(th * 4000 / (2 * pi), 2000.0)).value();
+  const std::complex<double> zi = std::polar(1.0, -th);
+  const std::complex<double> c = 0.01 + 20.0 / 4000 / 2 * (1.0 + zi) / (1.0 - zi);
+  return {gz, c};
+}
+
+// The periodic disturbance at the plant input of the learning tests: 0.5 V at the fundamental,
+// 0.2 V at the third harmonic (N = 80: 50 and 150 Hz).
+double loop_disturbance(int k, double n) {
+  const double th = 2 * pi * k / n;
+  return 0.5 * std::sin(th) + 0.2 * std::sin(3 * th + 1);
 }
 
 double rms(const std::vector<double>& v, std::size_t from, std::size_t to) {
@@ -201,8 +219,7 @@ TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise 
   const int periods = 400;
   std::vector<double> e, e_alone;
   for (int k = 0; k < periods * 80; ++k) {
-    const double th = 2 * pi * k / n;
-    const S d = S(0.5 * std::sin(th) + 0.2 * std::sin(3 * th + 1));
+    const S d = S(loop_disturbance(k, n));
     const S v = S(noise(gen));
     const S y = loop.y(), y_alone = loop_alone.y();
     loop.apply(rc.step(S(0), y + v) + d);
@@ -218,13 +235,7 @@ TEMPLATE_TEST_CASE("Repetitive: a learned periodic disturbance leaves the noise 
   // y_true through T = G(C + M)/(1 + G(C + M)): floor² = σ²/π ∫₀^π |T|² dθ (Parseval, on a grid
   // fine enough for the memory's notches at every harmonic); each disturbance harmonic leaves
   // |G S_rc| d_h with S_rc = S (1 − Q)/(1 − Q (1 − kr e^{jθm} P)) at z^N = 1.
-  const auto g = presets::mou2002::faithful_state_space<double>();
-  const auto resp = [&](double th) {
-    const std::complex<double> gz = frequency_response(g, std::min(th * 4000 / (2 * pi), 2000.0)).value();
-    const std::complex<double> zi = std::polar(1.0, -th);
-    const std::complex<double> c = 0.01 + 20.0 / 4000 / 2 * (1.0 + zi) / (1.0 - zi);
-    return std::pair{gz, c};
-  };
+  const auto resp = loop_response;
   double t2 = 0, t2_fb = 0;
   const int grid = 200000;
   for (int i = 1; i <= grid; ++i) {  // midpoint rule on (0, π)
@@ -270,20 +281,15 @@ TEMPLATE_TEST_CASE("Repetitive: a leaky Q (Q(1) = 0.9) leaves the predicted resi
                                            .q = {S(rho * (1 - 2 * qa)), S(rho * qa)}}));
   std::vector<double> e;
   for (int k = 0; k < 200 * 80; ++k) {
-    const double th = 2 * pi * k / n;
-    const S d = S(0.5 * std::sin(th) + 0.2 * std::sin(3 * th + 1));
     const S y = loop.y();
-    loop.apply(rc.step(S(0), y) + d);
+    loop.apply(rc.step(S(0), y) + S(loop_disturbance(k, n)));
     e.push_back(-static_cast<double>(y));
   }
   const double ss = rms(e, e.size() - 20 * 80, e.size());
-  const auto g = presets::mou2002::faithful_state_space<double>();
   double predicted2 = 0, alone2 = 0;
   for (auto [h, amp] : {std::pair{1, 0.5}, std::pair{3, 0.2}}) {
     const double th = 2 * pi * h / n;
-    const std::complex<double> gz = frequency_response(g, th * 4000 / (2 * pi)).value();
-    const std::complex<double> zi = std::polar(1.0, -th);
-    const std::complex<double> c = 0.01 + 20.0 / 4000 / 2 * (1.0 + zi) / (1.0 - zi);
+    const auto [gz, c] = loop_response(th);
     const std::complex<double> sens = 1.0 / (1.0 + gz * c), p = gz * sens;
     const double qv = rho * (1 - 2 * qa + 2 * qa * std::cos(th));
     const std::complex<double> s_rc = sens * (1 - qv) / (1.0 - qv * (1.0 - kr * std::polar(1.0, th * m) * p));
