@@ -173,8 +173,8 @@ class Repetitive {
   [[nodiscard]] S step(S r, S y) noexcept {
     const S u_fb = inner_.step(r, y);
     const std::uint64_t k = st_.tick;
-    // u_rc(k) from the stored period around delay N: taps contiguous thanks to the mirror,
-    // summed pairwise (a short dependency chain; none of it waits for this sample's inputs).
+    // u_rc(k) from the stored period around delay N: taps contiguous thanks to the mirror, one
+    // dot product (none of it waits for this sample's inputs).
     const S* p = ring_.data() + ((k - k_.read_offset) & mask);
     const S acc = k_.h.dot(Eigen::Map<const Taps>(p));
     const S u_rc = std::min(std::max(acc, k_.low), k_.high);
