@@ -5,6 +5,7 @@
 ///
 ///     std::optional<std::string> write_output_file(path, content)      // the whole file at once
 ///     OutputFile                                                       // the same rules, in pieces
+///     ScratchFile                                                      // a named temporary for a helper program
 ///     std::optional<std::string> check_output_path(path)               // before a long run
 ///     std::optional<std::string> check_distinct_paths(inputs, outputs) // usage check
 ///     bool flush_ok(out)                                               // stdout really written
@@ -382,6 +383,58 @@ class OutputFile {
   std::string path_, temp_;
   output_detail::Target target_;
   int fd_ = -1;
+  int slot_ = -1;
+};
+
+/// A scratch file in the temporary directory ($TMPDIR, else /tmp) holding `content`, for a
+/// helper program to read by name (gnuplot's data and script); removed by the destructor and,
+/// like an output's temporary, on SIGINT, SIGTERM and SIGHUP.
+class ScratchFile {
+ public:
+  ScratchFile() = default;
+  ScratchFile(const ScratchFile&) = delete;
+  ScratchFile& operator=(const ScratchFile&) = delete;
+  ~ScratchFile() { remove(); }
+
+  [[nodiscard]] std::optional<std::string> create(std::string_view content) {
+    using namespace output_detail;
+    remove();
+    std::error_code ec;
+    const auto dir = std::filesystem::temp_directory_path(ec);
+    std::string tmpl = (ec ? std::string("/tmp") : dir.string()) + "/magctl-scratch.tmp.XXXXXX";
+    slot_ = register_temporary(tmpl);
+    const int fd = ::mkstemp(tmpl.data());
+    if (fd < 0) {
+      const int e = errno;
+      unregister_temporary(std::exchange(slot_, -1));
+      return failure(tmpl, "cannot be created", e);
+    }
+    if (slot_ >= 0) {
+      temp_state[std::size_t(slot_)].store(slot_filling, std::memory_order_release);
+      std::memcpy(temp_paths[slot_], tmpl.c_str(), tmpl.size() + 1);
+      temp_state[std::size_t(slot_)].store(slot_live, std::memory_order_release);
+    }
+    path_ = tmpl;
+    const bool wrote = write_all(fd, content);
+    const int write_errno = errno;
+    const bool closed = ::close(fd) == 0;
+    if (!wrote || !closed) {
+      const int e = !wrote ? write_errno : errno;
+      remove();
+      return failure(tmpl, "cannot be written", e);
+    }
+    return std::nullopt;
+  }
+
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+
+ private:
+  void remove() noexcept {
+    if (!path_.empty()) ::unlink(path_.c_str());
+    path_.clear();
+    output_detail::unregister_temporary(std::exchange(slot_, -1));
+  }
+  std::string path_;
   int slot_ = -1;
 };
 

@@ -69,6 +69,7 @@
 #define MAGCTL_SIM_HAS_TERFENOL 1
 #endif
 
+#include "../common/output_file.hpp"
 #include "../firmware/thesis_controller.hpp"
 #include "fit_pi.hpp"
 #include "scenario.hpp"
@@ -605,7 +606,94 @@ struct WindowMetrics {
   sim::TrackingMetrics<S> metrics;
 };
 
+/// The curves of --plot, decimated while the loop runs: per pixel column of `per_column`
+/// samples, the smallest and the largest value of each curve (in time order), so a peak of one
+/// sample still shows and a curve has at most 2 · max_columns points whatever the run's length.
+/// The error axis is scaled on the last metric window (the steady state), not the start-up.
+class PlotDecimator {
+ public:
+  static constexpr std::int64_t max_columns = 2000;
+  enum Curve : std::size_t { reference = 0, output = 1, error = 2, curves = 3 };
+
+  /// Allocates its columns once, here; `add` never allocates.
+  PlotDecimator(std::int64_t samples, S sample_time, const WindowSpec& steady)
+      : per_column_(std::max<std::int64_t>(1, (samples + max_columns - 1) / max_columns)),
+        sample_time_(sample_time),
+        from_(steady.from_s - 0.25 * sample_time),  // the metric accumulator's edge rule
+        to_(steady.to_s - 0.25 * sample_time),
+        steady_label_(steady.label),
+        columns_(static_cast<std::size_t>((samples + per_column_ - 1) / per_column_)) {}
+
+  void operator()(const sim::LoopSample<S>& x) noexcept {
+    const auto c = static_cast<std::size_t>(k_ / per_column_);
+    if (c < columns_.size()) {
+      Column& col = columns_[c];
+      const std::array<S, curves> v{x.r, x.y_true, x.r - x.y_true};
+      for (std::size_t i = 0; i < curves; ++i) {
+        if (!col.used || v[i] < col.lo[i]) col.lo[i] = v[i], col.k_lo[i] = k_;
+        if (!col.used || v[i] > col.hi[i]) col.hi[i] = v[i], col.k_hi[i] = k_;
+      }
+      col.used = true;
+    }
+    const double t = double(k_) * sample_time_;
+    if (t >= from_ && t < to_) {
+      const S e = x.r - x.y_true;
+      error_lo_ = std::min(error_lo_, e);
+      error_hi_ = std::max(error_hi_, e);
+      ++steady_samples_;
+    }
+    ++k_;
+  }
+
+  /// Points of one curve, "t,value" lines in time order.
+  [[nodiscard]] std::string points(Curve i) const {
+    std::string out;
+    char line[64];
+    const auto put = [&](std::int64_t k, S v) {
+      const int n = std::snprintf(line, sizeof line, "%.9g,%.9g\n", double(k) * sample_time_, v);
+      out.append(line, std::size_t(n));
+    };
+    for (const Column& col : columns_) {
+      if (!col.used) continue;
+      if (col.k_lo[i] == col.k_hi[i]) {
+        put(col.k_lo[i], col.lo[i]);
+      } else if (col.k_lo[i] < col.k_hi[i]) {
+        put(col.k_lo[i], col.lo[i]);
+        put(col.k_hi[i], col.hi[i]);
+      } else {
+        put(col.k_hi[i], col.hi[i]);
+        put(col.k_lo[i], col.lo[i]);
+      }
+    }
+    return out;
+  }
+
+  /// The error axis: the steady window's range with 5 % room, none if the run never reached it.
+  [[nodiscard]] std::optional<std::pair<S, S>> error_range() const noexcept {
+    if (steady_samples_ == 0 || !std::isfinite(error_lo_) || !std::isfinite(error_hi_)) return std::nullopt;
+    const S span = error_hi_ - error_lo_;
+    const S pad = span > 0 ? S(0.05) * span : std::max<S>(S(1e-6), S(0.05) * std::abs(error_hi_));
+    return std::pair<S, S>{error_lo_ - pad, error_hi_ + pad};
+  }
+  [[nodiscard]] const std::string& steady_label() const noexcept { return steady_label_; }
+  [[nodiscard]] std::int64_t per_column() const noexcept { return per_column_; }
+
+ private:
+  struct Column {
+    std::array<S, curves> lo{}, hi{};
+    std::array<std::int64_t, curves> k_lo{}, k_hi{};
+    bool used = false;
+  };
+  std::int64_t per_column_;
+  double sample_time_, from_, to_;
+  std::string steady_label_;
+  std::vector<Column> columns_;
+  std::int64_t k_ = 0, steady_samples_ = 0;
+  S error_lo_ = std::numeric_limits<S>::infinity(), error_hi_ = -std::numeric_limits<S>::infinity();
+};
+
 struct SimResult {
+  /// Every sample, when asked for (`SimRecording::samples`: what --trace writes); else empty.
   std::vector<S> t, r, y_measured, y_true, u;
   std::vector<Fault> faults;
   sim::LoopSummary<S> summary;
@@ -613,6 +701,14 @@ struct SimResult {
   S amplitude = 0;  ///< the reference's amplitude the percentages are of
   std::vector<WindowMetrics> windows;
   std::optional<PiFitReport> fit;  ///< "fit": true: the fitted compensation's figures
+  std::optional<PlotDecimator> plot;  ///< `SimRecording::plot`: the curves of --plot
+};
+
+/// What a run keeps besides its metrics, which stream (one accumulator per window, O(1)
+/// memory whatever the run's length).
+struct SimRecording {
+  bool samples = true;  ///< every sample in SimResult's vectors (44 bytes per sample)
+  bool plot = false;    ///< the decimated curves of --plot (bounded: PlotDecimator::max_columns)
 };
 
 /// The amplitude the percentages are of: A of a sine, square, triangle, chirp or PRBS, a1 + a2
@@ -778,8 +874,26 @@ struct FittedInverse {
   return AnyController(std::in_place_type<CompensatedController>, std::move(*made));
 }
 
+/// The run's sink: the per-window accumulators, and the recorder and the plot's decimator when
+/// asked for. Allocation-free; per sample O(windows).
+struct RunSink {
+  sim::Recorder<S>* recorder = nullptr;
+  std::span<sim::MetricAccumulator<S>> windows;
+  PlotDecimator* plot = nullptr;
+
+  void operator()(const sim::LoopSample<S>& x) noexcept {
+    if (recorder) (*recorder)(x);
+    for (auto& w : windows) w.add_values(x.r, x.y_true, x.u);
+    if (plot) (*plot)(x);
+  }
+  [[nodiscard]] Status check_capacity(std::int64_t samples) const noexcept {
+    return recorder ? recorder->check_capacity(samples) : Status{};
+  }
+};
+
 /// Builds and runs the scenario and measures every window (errors name the JSON pointer).
-[[nodiscard]] inline Result<SimResult> simulate(const Scenario& s) {
+/// The metrics stream; per-sample storage only as `keep` asks.
+[[nodiscard]] inline Result<SimResult> simulate(const Scenario& s, const SimRecording& keep = {}) {
   auto plant = build_plant(s);
   if (!plant) return plant.error();
   auto ref = build_reference(s);
@@ -815,28 +929,19 @@ struct FittedInverse {
   res.fit = fit_report;
   res.preview = options->preview;
   const std::size_t n = static_cast<std::size_t>(s.samples);
-  res.t.resize(n);
-  res.r.resize(n);
-  res.y_measured.resize(n);
-  res.y_true.resize(n);
-  res.u.resize(n);
-  res.faults.resize(n);
+  if (keep.samples) {
+    res.t.resize(n);
+    res.r.resize(n);
+    res.y_measured.resize(n);
+    res.y_true.resize(n);
+    res.u.resize(n);
+    res.faults.resize(n);
+  }
   sim::Recorder<S> rec{res.t, res.r, res.y_measured, res.y_true, res.u, res.faults};
-  auto summary = std::visit(
-      [&](auto& c) { return sim::run_closed_loop(plant->plant, c, *ref, *options, rec); }, ctl->controller);
-  if (!summary) return summary.error();
-  res.summary = *summary;
-  const std::size_t ran = static_cast<std::size_t>(summary->samples_run);
-  for (auto* v : {&res.t, &res.r, &res.y_measured, &res.y_true, &res.u}) v->resize(ran);
-  res.faults.resize(ran);
 
-  const S nan = std::numeric_limits<S>::quiet_NaN();
+  std::vector<sim::MetricAccumulator<S>> accumulators;
+  accumulators.reserve(s.windows.size());
   for (const WindowSpec& w : s.windows) {
-    // A run that diverged before a window opened has nothing to measure there: NaN, not an error.
-    if (double(ran) <= w.from_s * s.sample_rate_hz) {
-      res.windows.push_back({w, sim::TrackingMetrics<S>{0, nan, nan, nan, nan, nan, nan, nan, nan, nan}});
-      continue;
-    }
     sim::MetricOptions<S> mo;
     mo.amplitude = reference_amplitude(s.reference);
     mo.window = sim::Window<S>{w.from_s, w.to_s};
@@ -844,9 +949,36 @@ struct FittedInverse {
     mo.u_limit = s.saturation_v;
     // A clamped command rounds to the D/A code below the limit: within one LSB counts.
     if (options->dac) mo.saturation_tolerance = options->dac->lsb();
-    auto m = sim::tracking_metrics<S>(res.r, res.y_true, res.u, options->sample_time, mo);
-    if (!m) return detail::at("/metrics", m.error());
-    res.windows.push_back({w, *m});
+    auto acc = sim::MetricAccumulator<S>::make(mo, options->sample_time);
+    if (!acc) return detail::at("/metrics", acc.error());
+    accumulators.push_back(*acc);
+  }
+  if (keep.plot) res.plot.emplace(s.samples, options->sample_time, s.windows.back());
+
+  RunSink sink{keep.samples ? &rec : nullptr, accumulators, res.plot ? &*res.plot : nullptr};
+  auto summary = std::visit(
+      [&](auto& c) { return sim::run_closed_loop(plant->plant, c, *ref, *options, sink); }, ctl->controller);
+  if (!summary) return summary.error();
+  res.summary = *summary;
+  const std::size_t ran = static_cast<std::size_t>(summary->samples_run);
+  if (keep.samples) {
+    for (auto* v : {&res.t, &res.r, &res.y_measured, &res.y_true, &res.u}) v->resize(ran);
+    res.faults.resize(ran);
+  }
+
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  for (std::size_t i = 0; i < s.windows.size(); ++i) {
+    const WindowSpec& w = s.windows[i];
+    // A run that diverged before a window opened has nothing to measure there: NaN, not an error.
+    if (double(ran) <= w.from_s * s.sample_rate_hz) {
+      res.windows.push_back({w, sim::TrackingMetrics<S>{0, nan, nan, nan, nan, nan, nan, nan, nan, nan}});
+      continue;
+    }
+    const auto m = accumulators[i].result();
+    if (m.samples == 0)
+      return make_error(ErrorCode::insufficient_data, "/metrics: the window [", w.from_s, ", ", w.to_s,
+                        ") s holds none of the ", ran, " samples");
+    res.windows.push_back({w, m});
   }
   return res;
 }
@@ -938,75 +1070,67 @@ inline nlohmann::json to_json(const Scenario& s, const SimResult& r) {
   return j;
 }
 
-/// A file written whole or not at all: the text goes to `path.tmp` through a buffered stream and
-/// is renamed over `path` by `commit` (the destructor removes an uncommitted temporary).
-class AtomicFile {
- public:
-  static Result<std::unique_ptr<AtomicFile>> open(const std::string& path, std::string_view flag) {
-    auto f = std::unique_ptr<AtomicFile>(new AtomicFile(path));
-    f->buffer_.resize(std::size_t(1) << 16);  // one write(2) per 64 KiB of CSV
-    f->out_.rdbuf()->pubsetbuf(f->buffer_.data(), std::streamsize(f->buffer_.size()));
-    f->out_.open(f->tmp_, std::ios::out | std::ios::trunc | std::ios::binary);
-    if (!f->out_) return make_error(ErrorCode::io_error, flag, " ", path, ": cannot be written");
-    return f;
-  }
-  ~AtomicFile() {
-    if (!committed_) {
-      out_.close();
-      std::error_code ec;
-      std::filesystem::remove(tmp_, ec);
-    }
-  }
-  AtomicFile(const AtomicFile&) = delete;
-  AtomicFile& operator=(const AtomicFile&) = delete;
-
-  std::ostream& stream() noexcept { return out_; }
-  [[nodiscard]] const std::string& temp_path() const noexcept { return tmp_; }
-  Status commit(std::string_view flag) {
-    out_.flush();
-    const bool ok = bool(out_);
-    out_.close();
-    if (!ok) return make_error(ErrorCode::io_error, flag, " ", path_, ": write failed");
-    std::error_code ec;
-    std::filesystem::rename(tmp_, path_, ec);
-    if (ec) return make_error(ErrorCode::io_error, flag, " ", path_, ": ", ec.message());
-    committed_ = true;
-    return {};
-  }
-
- private:
-  explicit AtomicFile(std::string path) : path_(std::move(path)), tmp_(path_ + ".tmp") {}
-  std::string path_, tmp_;
-  std::vector<char> buffer_;
-  std::ofstream out_;
-  bool committed_ = false;
-};
-
-/// The trace: header t,r,y_measured,y_true,u,faults and one row per sample.
-inline void write_trace(const SimResult& r, std::ostream& out) {
-  out << "t,r,y_measured,y_true,u,faults\n";
+/// The trace: header t,r,y_measured,y_true,u,faults and one row per sample, written to `out`
+/// (docs/tools.md, "Output files") in pieces of about 64 KiB.
+[[nodiscard]] inline std::optional<std::string> write_trace(const SimResult& r, tools::OutputFile& out) {
+  std::string chunk = "t,r,y_measured,y_true,u,faults\n";
+  constexpr std::size_t piece = std::size_t(1) << 16;
+  chunk.reserve(piece + 256);
   char line[256];
   for (std::size_t k = 0; k < r.t.size(); ++k) {
     const int n = std::snprintf(line, sizeof line, "%.9g,%.9g,%.9g,%.9g,%.9g,%u\n", r.t[k], r.r[k], r.y_measured[k],
                                 r.y_true[k], r.u[k], unsigned(r.faults[k]));
-    out.write(line, n);
+    chunk.append(line, std::size_t(n));
+    if (chunk.size() >= piece) {
+      if (auto e = out.write(chunk)) return e;
+      chunk.clear();
+    }
   }
+  return out.write(chunk);
 }
 
-/// The gnuplot script of --plot: reference and true displacement above, the error below.
-inline std::string plot_script(const std::string& data, const std::string& png, const std::string& title) {
+/// `text` as a gnuplot single-quoted string ('' stands for a quote inside one).
+inline std::string gnuplot_quoted(std::string_view text) {
+  std::string q = "'";
+  for (char c : text) {
+    if (c == '\'') q += '\'';
+    if (c != '\n' && c != '\r') q += c;
+  }
+  q += '\'';
+  return q;
+}
+
+/// The data file of --plot: the decimated reference, output and error, gnuplot's three
+/// `index` blocks (separated by two blank lines).
+inline std::string plot_data(const PlotDecimator& d) {
+  return d.points(PlotDecimator::reference) + "\n\n" + d.points(PlotDecimator::output) + "\n\n" +
+         d.points(PlotDecimator::error);
+}
+
+/// The gnuplot script of --plot: reference and true displacement above, the error below on the
+/// scale of the last metric window.
+inline std::string plot_script(const std::string& data, const std::string& png, const std::string& title,
+                               const PlotDecimator& d) {
+  const std::string q = gnuplot_quoted(data);
   std::ostringstream g;
   g << "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) { set terminal pngcairo size 1000,700 } "
        "else { set terminal png size 1000,700 }\n"
     << "set termoption noenhanced\n"
-    << "set output '" << png << "'\n"
+    << "set output " << gnuplot_quoted(png) << "\n"
     << "set datafile separator ','\n"
-    << "set multiplot layout 2,1 title '" << title << "'\n"
+    << "set multiplot layout 2,1 title " << gnuplot_quoted(title) << "\n"
     << "set ylabel 'displacement [um]'\nset grid\n"
-    << "plot '" << data << "' every ::1 using 1:2 with lines title 'reference r', '" << data
-    << "' every ::1 using 1:4 with lines title 'true displacement y'\n"
-    << "set xlabel 't [s]'\nset ylabel 'error r - y [um]'\n"
-    << "plot '" << data << "' every ::1 using 1:($2-$4) with lines title 'tracking error'\n"
+    << "plot " << q << " index 0 using 1:2 with lines title 'reference r', " << q
+    << " index 1 using 1:2 with lines title 'true displacement y'\n"
+    << "set xlabel 't [s]'\nset ylabel 'error r - y [um]'\n";
+  std::string error_title = "tracking error";
+  if (const auto range = d.error_range()) {
+    char yr[96];
+    std::snprintf(yr, sizeof yr, "set yrange [%.9g:%.9g]\n", double(range->first), double(range->second));
+    g << yr;
+    error_title += " (axis scaled on window " + d.steady_label() + ")";
+  }
+  g << "plot " << q << " index 2 using 1:2 with lines title " << gnuplot_quoted(error_title) << "\n"
     << "unset multiplot\n";
   return g.str();
 }
@@ -1098,62 +1222,60 @@ inline int run_sim(std::span<const std::string_view> args, std::ostream& out, st
     }
     return exit_usage;
   };
+  // Usage checks before anything is read or written: an output must not be the scenario or
+  // the other output (docs/tools.md, "Output files").
+  const std::array<tools::NamedPath, 1> inputs{{{"--scenario", opts->scenario}}};
+  const std::array<tools::NamedPath, 2> outputs{{{"--trace", opts->trace}, {"--plot", opts->plot}}};
+  if (auto e = tools::check_distinct_paths(inputs, outputs)) return fail(ToolError{*e});
   auto text = read_text(opts->scenario);
   if (!text) return fail(text.error());
   auto scenario = parse_scenario(*text, opts->scenario);
   if (!scenario) return fail(scenario.error());
-  if (opts->plot.find('\'') != std::string::npos)
-    return fail(make_error(ErrorCode::invalid_argument, "--plot: a file name with a quote (') is not supported"));
   if (!opts->plot.empty() && !has_gnuplot())
     return fail(make_error(ErrorCode::invalid_argument, "--plot ", opts->plot,
                            ": gnuplot is not installed (apt-get install gnuplot-nox); run without --plot"));
-  // Open the outputs before running, so that an unwritable path is refused at once.
-  std::unique_ptr<AtomicFile> trace, plot_data;
-  if (!opts->trace.empty()) {
-    auto f = AtomicFile::open(opts->trace, "--trace");
-    if (!f) return fail(f.error());
-    trace = std::move(*f);
-  }
-  if (!opts->plot.empty()) {
-    auto f = AtomicFile::open(opts->plot, "--plot");
-    if (!f) return fail(f.error());
-    plot_data = std::move(*f);
-  }
+  // An output that cannot be written is refused at once, before the run.
+  if (!opts->trace.empty())
+    if (auto e = tools::check_output_path(opts->trace)) return fail(ToolError{"--trace " + *e});
+  if (!opts->plot.empty())
+    if (auto e = tools::check_output_path(opts->plot)) return fail(ToolError{"--plot " + *e});
   if (opts->progress) err << "magctl-sim: running " << scenario->samples << " samples\n";
-  auto result = simulate(*scenario);
+  auto result = simulate(*scenario, {.samples = !opts->trace.empty(), .plot = !opts->plot.empty()});
   if (!result) return fail(ToolError{opts->scenario + ": " + std::string(result.error().message.view())});
   if (opts->progress) err << "magctl-sim: " << result->summary.samples_run << " samples run\n";
 
-  if (trace) {
-    write_trace(*result, trace->stream());
-    if (auto st = trace->commit("--trace"); !st) return fail(st.error());
+  if (!opts->trace.empty()) {
+    tools::OutputFile trace;
+    if (auto e = trace.open(opts->trace)) return fail(ToolError{"--trace " + *e});
+    if (auto e = write_trace(*result, trace)) return fail(ToolError{"--trace " + *e});
+    if (auto e = trace.commit()) return fail(ToolError{"--trace " + *e});
   }
-  if (plot_data) {
-    // gnuplot reads the trace from a temporary file and writes the PNG to plot's temporary.
-    const std::string data = plot_data->temp_path() + ".csv";
-    {
-      std::ofstream d(data, std::ios::binary);
-      write_trace(*result, d);
-    }
-    const std::string script_path = plot_data->temp_path() + ".gp";
-    {
-      std::ofstream g(script_path, std::ios::binary);
-      g << plot_script(data, plot_data->temp_path(),
-                       (scenario->name.empty() ? std::string("magctl-sim") : scenario->name) + ": " +
-                           std::string(to_string(scenario->controller.type)));
-    }
-    plot_data->stream().flush();
-    const int rc = std::system(("gnuplot '" + script_path + "' 2>/dev/null").c_str());
-    std::error_code ec;
-    std::filesystem::remove(data, ec);
-    std::filesystem::remove(script_path, ec);
+  if (result->plot) {
+    // gnuplot reads the decimated curves and its script from scratch files and writes the PNG
+    // to a temporary beside the target, which then replaces it by the output rule.
+    tools::OutputFile png;
+    if (auto e = png.stage(opts->plot)) return fail(ToolError{"--plot " + *e});
+    tools::ScratchFile data, script;
+    if (auto e = data.create(plot_data(*result->plot))) return fail(ToolError{"--plot " + *e});
+    const std::string title = (scenario->name.empty() ? std::string("magctl-sim") : scenario->name) + ": " +
+                              std::string(to_string(scenario->controller.type));
+    if (auto e = script.create(plot_script(data.path(), png.temp_path(), title, *result->plot)))
+      return fail(ToolError{"--plot " + *e});
+    std::string command = "gnuplot '";
+    for (char c : script.path()) command += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    command += "' 2>/dev/null";
+    const int rc = std::system(command.c_str());
     if (rc != 0) return fail(make_error(ErrorCode::io_error, "--plot ", opts->plot, ": gnuplot failed"));
-    if (auto st = plot_data->commit("--plot"); !st) return fail(st.error());
+    if (auto e = png.commit()) return fail(ToolError{"--plot " + *e});
   }
   if (opts->json) {
     out << to_json(*scenario, *result).dump(2) << "\n";
   } else {
     print_table(*scenario, *result, out);
+  }
+  if (!tools::flush_ok(out)) {
+    err << "magctl-sim: the results could not be written to stdout\n";
+    return exit_usage;
   }
   return result->summary.diverged ? exit_diverged : exit_ok;
 }

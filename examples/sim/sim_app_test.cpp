@@ -16,6 +16,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "sim_app.hpp"
 #include "support/counting_new.hpp"
 
@@ -433,4 +437,116 @@ TEST_CASE("sim: the fitted, compensated run allocates nothing per sample") {
   CHECK(summary->samples_run == s->samples);
   CHECK(std::isfinite(sum));
   CHECK(allocations == 0);
+}
+
+namespace {
+
+/// Peak resident memory (kB) of a child process that runs `scenario` with `keep`: a fork
+/// starts from the parent's pages, so two children differ by what their runs allocated.
+long child_peak_kb(const Scenario& scenario, const SimRecording& keep) {
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    auto r = simulate(scenario, keep);
+    ::_exit(r.ok() && r->summary.samples_run == scenario.samples ? 0 : 1);
+  }
+  int status = 0;
+  struct rusage usage{};
+  REQUIRE(::wait4(pid, &status, 0, &usage) == pid);
+  REQUIRE(WIFEXITED(status));
+  REQUIRE(WEXITSTATUS(status) == 0);
+  return usage.ru_maxrss;
+}
+
+std::string long_scenario(double duration_s) {
+  std::ostringstream s;
+  s << R"({"name": "long", "duration_s": )" << duration_s << R"(, "plant": {"type": "preset"},
+    "reference": {"type": "sine", "amplitude_um": 20, "frequency_hz": 50}, "noise": {"std_um": 0.02},
+    "quantisation": true, "delay_samples": 1, "saturation_v": 4, "controller": {"type": "pid", "kp": 0.02, "ki": 40},
+    "metrics": [{"from_s": 0.05}, {"last_s": 1}]})";
+  return s.str();
+}
+
+}  // namespace
+
+TEST_CASE("sim: the streamed metrics are tracking_metrics over the recorded samples") {
+  auto s = parse_scenario(long_scenario(2.5));
+  REQUIRE(s.ok());
+  auto recorded = simulate(*s);
+  REQUIRE(recorded.ok());
+  auto streamed = simulate(*s, {.samples = false});
+  REQUIRE(streamed.ok());
+  CHECK(streamed->t.empty());
+  CHECK(streamed->y_true.empty());
+  CHECK(streamed->faults.empty());
+  REQUIRE(recorded->t.size() == 10000);
+  REQUIRE(streamed->windows.size() == 2);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const WindowSpec& w = s->windows[i];
+    magctl::sim::MetricOptions<double> mo;
+    mo.amplitude = 20;
+    mo.window = {w.from_s, w.to_s};
+    mo.fundamental_hz = 50;
+    mo.u_limit = 4;
+    mo.saturation_tolerance = 8.0 / 65536;  // the 16-bit ±4 V D/A's LSB (quantisation: true)
+    auto oracle = magctl::sim::tracking_metrics<double>(recorded->r, recorded->y_true, recorded->u, 1.0 / 4000, mo);
+    REQUIRE(oracle.ok());
+    const auto& m = streamed->windows[i].metrics;
+    CHECK(m.samples == oracle->samples);
+    CHECK(m.rms_error == oracle->rms_error);
+    CHECK(m.max_error == oracle->max_error);
+    CHECK(m.control_rms == oracle->control_rms);
+    CHECK(m.control_total_variation == oracle->control_total_variation);
+    CHECK(m.gain == oracle->gain);
+    CHECK(m.phase_rad == oracle->phase_rad);
+  }
+}
+
+TEST_CASE("sim: without a trace a run keeps no per-sample storage (peak memory flat in its length)") {
+  auto short_run = parse_scenario(long_scenario(25));   // 10^5 samples
+  auto long_run = parse_scenario(long_scenario(250));   // 10^6 samples
+  REQUIRE(short_run.ok());
+  REQUIRE(long_run.ok());
+  const SimRecording metrics_only{.samples = false};
+  const long streamed = child_peak_kb(*long_run, metrics_only) - child_peak_kb(*short_run, metrics_only);
+  // Recording every sample (what a trace needs) costs 44 bytes each: 9 · 10^5 more samples,
+  // about 39 MB — the measurement sees it.
+  const long recorded = child_peak_kb(*long_run, {}) - child_peak_kb(*short_run, {});
+  INFO("peak growth from 10^5 to 10^6 samples: " << streamed << " kB streamed, " << recorded << " kB recorded");
+  CHECK(streamed < 4096);
+  CHECK(recorded > 30000);
+}
+
+TEST_CASE("sim: the plot's curves are decimated to min/max per column, the error axis on the last window") {
+  // 8·10^6 samples: a start-up error of 100 um for the first 1000 samples, then ±0.01 um, one
+  // sample of 5 um at k = 6·10^6 — in the last window, so the axis must include it.
+  const std::int64_t n = 8'000'000;
+  const double T = 1.0 / 4000;
+  const WindowSpec steady{1500, 2000, "last 500 s"};
+  PlotDecimator d(n, T, steady);
+  for (std::int64_t k = 0; k < n; ++k) {
+    magctl::sim::LoopSample<double> x;
+    x.t = double(k) * T;
+    x.r = 20 * std::sin(2 * std::numbers::pi * 50 * x.t);
+    const double e = k < 1000 ? 100.0 : k == 6'000'000 ? 5.0 : (k % 2 == 0 ? 0.01 : -0.01);
+    x.y_true = x.r - e;
+    d(x);
+  }
+  for (auto curve : {PlotDecimator::reference, PlotDecimator::output, PlotDecimator::error}) {
+    const std::string pts = d.points(curve);
+    const auto lines = std::count(pts.begin(), pts.end(), '\n');
+    CHECK(lines <= 2 * PlotDecimator::max_columns);
+    CHECK(lines >= PlotDecimator::max_columns);
+  }
+  const std::string err = d.points(PlotDecimator::error);
+  CHECK(err.find(",100\n") != std::string::npos);  // the start-up peak is drawn …
+  CHECK(err.find("1500,5\n") != std::string::npos);  // … and so is the one-sample spike
+  const auto range = d.error_range();
+  REQUIRE(range);
+  // The axis: the last window's -0.01 … 5 with 5 % room, not the start-up's 100.
+  CHECK(range->first == Approx(-0.01 - 0.05 * 5.01));
+  CHECK(range->second == Approx(5 + 0.05 * 5.01));
+  const std::string script = plot_script("d.csv", "o.png", "it's", d);
+  CHECK(script.find("set yrange [") != std::string::npos);
+  CHECK(script.find("'it''s'") != std::string::npos);  // quotes in a title stay inside the string
 }
