@@ -1,7 +1,7 @@
 #pragma once
 // From a recorded CSV to a running controller, every step a library call (docs/pipeline.md):
 //
-//   CSV ──io::read_csv──▶ (u, y) ──ident::fit_pem──▶ model ──io::save_model / load_model──▶ model
+//   CSV ──io::read_csv──▶ (u, y) ──ident::fit_pem──▶ model ──model_to_json, write_output_file / load_model──▶ model
 //       ──realise_minimal──▶ state space ──suggest_sliding_mode / suggest_pid──▶ parameters
 //       ──LuenbergerObserver + SlidingModeLaw / Pid──▶ controller ──▶ closed loop on the rig
 //
@@ -32,6 +32,8 @@
 #include "magctl/model/realisation.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
+
+#include "../common/output_file.hpp"
 
 namespace magctl::pipeline {
 
@@ -116,11 +118,23 @@ inline Status write_record(const Rig& rig, const std::string& path, int samples,
     e[t] = noise(gen);
   }
   const std::vector<double> y = simulate_rig(rig, u, e);
-  std::FILE* out = std::fopen(path.c_str(), "w");
-  if (!out) return make_error(ErrorCode::io_error, path, ": cannot open for writing");
-  std::fprintf(out, "t,u,y\n");
-  for (std::size_t t = 0; t < u.size(); ++t) std::fprintf(out, "%.17g,%.17g,%.17g\n", double(t) * sample_time_s, u[t], y[t]);
-  if (std::fclose(out) != 0) return make_error(ErrorCode::io_error, path, ": write failed");
+  std::string text = "t,u,y\n";
+  text.reserve(text.size() + u.size() * 72);
+  char line[96];
+  for (std::size_t t = 0; t < u.size(); ++t) {
+    const int n = std::snprintf(line, sizeof line, "%.17g,%.17g,%.17g\n", double(t) * sample_time_s, u[t], y[t]);
+    text.append(line, std::size_t(n));
+  }
+  // Written whole or not at all (docs/tools.md, "Output files"): an interrupted run leaves the
+  // old record or none, never a truncated one under the final name.
+  if (auto err = tools::write_output_file(path, text)) return make_error(ErrorCode::io_error, *err);
+  return {};
+}
+
+/// Step 3's hand-over: the model file as io::save_model writes it, by the same output rule.
+inline Status write_model(const std::string& path, const io::IdentifiedModel& m) {
+  if (auto err = tools::write_output_file(path, io::model_to_json(m).dump(2) + "\n"))
+    return make_error(ErrorCode::io_error, *err);
   return {};
 }
 
@@ -257,7 +271,7 @@ inline Result<Report> run(const Rig& rig, const std::filesystem::path& dir) {
   saved.sample_time = sample_time_s;
   saved.std_errors.assign(fit->std_errors.data(), fit->std_errors.data() + fit->std_errors.size());
   saved.covariance = fit->covariance;
-  MAGCTL_TRY(io::save_model(json, saved));
+  MAGCTL_TRY(write_model(json, saved));
   auto loaded = io::load_model(json);
   if (!loaded) return loaded.error();
 

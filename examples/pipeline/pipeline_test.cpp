@@ -112,3 +112,60 @@ TEST_CASE("The pipeline refuses a model it cannot realise, with the reason", "[e
   REQUIRE_FALSE(rep.ok());
   CHECK_THAT(std::string(rep.error().what()), Catch::Contains("B(q) is zero"));
 }
+
+TEST_CASE("The record and the model replace old files whole, never truncating them in place", "[examples][pipeline]") {
+  const std::filesystem::path dir = std::filesystem::current_path() / "pipeline_test_replace";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto old_file = [](const std::filesystem::path& p) {
+    std::FILE* f = std::fopen(p.c_str(), "w");
+    REQUIRE(f != nullptr);
+    for (int i = 0; i < 1000; ++i) std::fprintf(f, "old line %d\n", i);
+    std::fclose(f);
+  };
+  // A reader that opened the old file before (a plotting script, a copy in progress) still reads
+  // all of it: the new file is written beside it and renamed over its name.
+  const auto reads_old_whole = [](std::FILE* reader) {
+    char line[64];
+    int lines = 0;
+    while (std::fgets(line, sizeof line, reader) != nullptr) {
+      if (std::string(line) != "old line " + std::to_string(lines) + "\n") return false;
+      ++lines;
+    }
+    return lines == 1000;
+  };
+  const std::filesystem::path csv = dir / "rig-record.csv", json = dir / "rig-model.json";
+  old_file(csv);
+  old_file(json);
+  std::FILE* csv_reader = std::fopen(csv.c_str(), "r");
+  std::FILE* json_reader = std::fopen(json.c_str(), "r");
+  REQUIRE(csv_reader != nullptr);
+  REQUIRE(json_reader != nullptr);
+
+  REQUIRE(pl::write_record(pl::bj_rig(), csv.string(), 2000, 1).ok());
+  io::IdentifiedModel m;
+  m.model.kind = ident::ModelKind::oe;
+  m.model.b = Polynomial<double>::make({1.0, 0.5}).value();
+  m.model.f = Polynomial<double>::make({1.0, -0.5}).value();
+  m.model.nk = 1;
+  REQUIRE(pl::write_model(json.string(), m).ok());
+
+  CHECK(reads_old_whole(csv_reader));
+  CHECK(reads_old_whole(json_reader));
+  std::fclose(csv_reader);
+  std::fclose(json_reader);
+  auto table = io::read_csv(csv.string(), {.columns = {"u", "y"}});
+  REQUIRE(table.ok());
+  CHECK(table->rows() == 2000);
+  auto loaded = io::load_model(json.string());
+  REQUIRE(loaded.ok());
+  CHECK(loaded->model.nk == 1);
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    CHECK(e.path().filename().string().find(".tmp") == std::string::npos);
+
+  SECTION("a record that cannot be written is an error naming the file") {
+    auto st = pl::write_record(pl::bj_rig(), (dir / "no-such-dir" / "r.csv").string(), 10, 1);
+    REQUIRE_FALSE(st.ok());
+    CHECK_THAT(std::string(st.error().what()), Catch::Contains("no-such-dir/r.csv"));
+  }
+}
