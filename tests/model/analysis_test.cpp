@@ -114,16 +114,16 @@ TEMPLATE_TEST_CASE("rank_report gives sigma_max / sigma_min", "[model][analysis]
   sig(0, 0) = S(40);
   sig(1, 1) = S(0.8);
   const Mat<S, 2, 2> m = rotation<S>(0.7) * sig * rotation<S>(-1.9).transpose();
-  const auto r = rank_report(m);
+  const auto r = rank_report(m).value();
   CHECK(r.rank == 2);
   CHECK(r.full_rank);
   CHECK(r.condition_number == Approx(50).epsilon(1e-4));
   // A tolerance above σ_min lowers the rank.
-  CHECK(rank_report(m, S(1)).rank == 1);
+  CHECK(rank_report(m, S(1))->rank == 1);
   // Rectangular 3×2 of rank 1.
   Mat<S, 3, 2> rect;
   rect << S(1), S(2), S(2), S(4), S(-1), S(-2);
-  const auto rr = rank_report(rect);
+  const auto rr = rank_report(rect).value();
   CHECK(rr.rank == 1);
   CHECK(rr.condition_number > S(1e5));
 }

@@ -7,9 +7,10 @@
 /// |--------------------------------|----------------------------------|-------------------------|
 /// | `poles(sys)`                   | eig(A)                           | eig(A)                  |
 /// | `is_stable(sys, margin)`       | every \|z\| < 1 − margin         | every Re s < −margin    |
+/// | `stability(sys, margin)`       | the same as a `Result<bool>`: an Error when the poles cannot be computed |
 /// | `controllability_matrix(sys)`  | [B AB … Aⁿ⁻¹B]  (n × n·M)        | same                    |
 /// | `observability_matrix(sys)`    | [C; CA; …; CAⁿ⁻¹]  (n·P × n)     | same                    |
-/// | `rank_report(matrix)`          | numerical rank, σ_max/σ_min (one-sided Jacobi SVD)         |
+/// | `rank_report(matrix)`          | numerical rank, σ_max/σ_min (one-sided Jacobi SVD); Error for a non-finite entry |
 /// | `dc_gain(sys)`                 | C (I − A)⁻¹ B + D                | −C A⁻¹ B + D            |
 /// | `frequency_response(sys, f)`   | C (zI − A)⁻¹ B + D, z = e^{jωT}  | same at s = jω          |
 /// | `magnitude(sys, f)`, `phase(sys, f)` | \|G\|, arg G (rad) of a SISO model               |
@@ -122,13 +123,14 @@ using ComplexMat = Eigen::Matrix<std::complex<S>, eigen_size<R>, eigen_size<C>, 
 
 }  // namespace detail
 
-/// Rank (singular values above `tolerance`, default max(rows, cols)·ε·σ_max) and
-/// condition number σ_max/σ_min of `m`, from its singular values. Heap-free for fixed sizes.
+namespace detail {
+
+/// The rank report of a finite matrix (see `rank_report`).
 template <class Derived>
-[[nodiscard]] RankReport<typename Derived::Scalar> rank_report(
-    const Eigen::MatrixBase<Derived>& m, typename Derived::Scalar tolerance = typename Derived::Scalar(-1)) noexcept {
+[[nodiscard]] RankReport<typename Derived::Scalar> rank_of_finite(const Eigen::MatrixBase<Derived>& m,
+                                                                  typename Derived::Scalar tolerance) noexcept {
   using S = typename Derived::Scalar;
-  const auto sv = detail::singular_values(m);
+  const auto sv = singular_values(m);
   RankReport<S> r;
   const Index k = sv.size();
   if (k == 0) return r;
@@ -143,41 +145,111 @@ template <class Derived>
   return r;
 }
 
-/// Eigenvalues of A: the poles of a state-space model (z-plane or s-plane), by balancing,
-/// Hessenberg reduction and the Francis QR iteration (model/detail/eigenvalues.hpp). A
-/// complex pair is two consecutive entries; NaN entries if the iteration failed. `sys.order()`
-/// entries (a run-time count for a capacity model).
+/// The eigenvalues of a model's A in the work precision W (at least double), into re/im
+/// (capacity entries, the first sys.order() used). False as `real_eigenvalues`: NaN entries
+/// when the iteration did not converge, ±inf when an eigenvalue overflows W.
+template <class Sys, class W>
+[[nodiscard]] bool model_eigenvalues(const Sys& sys, std::array<W, capacity<Sys::states>>& re,
+                                     std::array<W, capacity<Sys::states>>& im) noexcept {
+  constexpr int N = Sys::states;
+  Mat<W, N, N> a = sys.A().template cast<W>();  // n×n, contiguous column-major (a capacity's inline storage too)
+  return real_eigenvalues(a.data(), sys.order(), /*is_hessenberg=*/false, re.data(), im.data());
+}
+
+/// Why the eigenvalues of A could not be had, as an Error from `who`.
+template <class W, std::size_t Max>
+[[nodiscard]] Error eigenvalue_error(const char* who, const std::array<W, Max>& re, const std::array<W, Max>& im,
+                                     Index n) noexcept {
+  for (Index i = 0; i < n; ++i)
+    if (std::isnan(re[static_cast<std::size_t>(i)]) || std::isnan(im[static_cast<std::size_t>(i)]))
+      return make_error(ErrorCode::not_converged, who,
+                        ": the QR iteration for the eigenvalues of A did not converge (60 steps per eigenvalue)");
+  return make_error(ErrorCode::non_finite, who, ": an eigenvalue of A overflows double (|lambda| > ",
+                    std::numeric_limits<W>::max(), "; A's largest entries are that large, to within a factor n)");
+}
+
+}  // namespace detail
+
+/// Rank (singular values above `tolerance`, default max(rows, cols)·ε·σ_max) and
+/// condition number σ_max/σ_min of `m`, from its singular values. Heap-free for fixed sizes.
+/// Error `non_finite`, naming the first such entry (row, column), for a NaN or infinite entry.
+template <class Derived>
+[[nodiscard]] Result<RankReport<typename Derived::Scalar>> rank_report(
+    const Eigen::MatrixBase<Derived>& m, typename Derived::Scalar tolerance = typename Derived::Scalar(-1)) noexcept {
+  for (Index j = 0; j < m.cols(); ++j)
+    for (Index i = 0; i < m.rows(); ++i)
+      if (!std::isfinite(m(i, j)))
+        return make_error(ErrorCode::non_finite, "rank_report: entry (", i, ", ", j, ") = ", m(i, j),
+                          " is not finite: no singular values");
+  return detail::rank_of_finite(m, tolerance);
+}
+
+/// Eigenvalues of A: the poles of a state-space model (z-plane or s-plane), by range scaling,
+/// balancing, Hessenberg reduction and the Francis QR iteration (model/detail/eigenvalues.hpp),
+/// in at least double precision (a float model's A is widened, its poles rounded once). A
+/// complex pair is two consecutive entries; NaN entries if the iteration failed, ±inf for an
+/// eigenvalue beyond the range of S (`stability` tells these apart). `sys.order()` entries (a
+/// run-time count for a capacity model).
 template <class Sys>
   requires requires(const Sys& s) { s.A(); s.order(); typename Sys::scalar_type; }
 [[nodiscard]] detail::ComplexMat<typename Sys::scalar_type, Sys::states, 1> poles(const Sys& sys) noexcept {
   using S = typename Sys::scalar_type;
+  using W = detail::WorkScalar<S>;
   constexpr int N = Sys::states;
   const Index n = sys.order();
-  Mat<S, N, N> a = sys.A();  // n×n, contiguous column-major (a capacity's inline storage too)
-  std::array<S, capacity<N>> re{}, im{};
-  (void)detail::real_eigenvalues(a.data(), n, /*is_hessenberg=*/false, re.data(), im.data());
+  std::array<W, capacity<N>> re{}, im{};
+  (void)detail::model_eigenvalues(sys, re, im);
   detail::ComplexMat<S, N, 1> p;
   p.resize(n);  // a no-op for a fixed N (a size argument to a fixed 1×1 constructor is a value)
-  for (Index i = 0; i < n; ++i) p[i] = std::complex<S>(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]);
+  for (Index i = 0; i < n; ++i)
+    p[i] = std::complex<S>(static_cast<S>(re[static_cast<std::size_t>(i)]), static_cast<S>(im[static_cast<std::size_t>(i)]));
   return p;
 }
 
-/// Every pole strictly inside the circle |z| < 1 − margin.
+/// Every pole strictly inside the circle |z| < 1 − margin, judged in at least double precision;
+/// Error `invalid_argument` for a margin that is not finite or not < 1, `not_converged` /
+/// `non_finite` when the eigenvalues cannot be computed (never a verdict then).
 template <Scalar S, int N, int M, int P>
-[[nodiscard]] bool is_stable(const DiscreteStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
-  const auto p = poles(sys);
-  for (Index i = 0; i < p.size(); ++i)
-    if (!(std::abs(p[i]) < S(1) - margin)) return false;
+[[nodiscard]] Result<bool> stability(const DiscreteStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
+  using W = detail::WorkScalar<S>;
+  if (!is_finite(margin) || !(margin < S(1)))
+    return make_error(ErrorCode::invalid_argument, "stability: margin = ", margin,
+                      " must be finite and < 1 (the radius 1 - margin must be > 0)");
+  std::array<W, capacity<N>> re{}, im{};
+  if (!detail::model_eigenvalues(sys, re, im)) return detail::eigenvalue_error("stability", re, im, sys.order());
+  const W radius = W(1) - W(margin);
+  for (Index i = 0; i < sys.order(); ++i)
+    if (!(std::hypot(re[static_cast<std::size_t>(i)], im[static_cast<std::size_t>(i)]) < radius)) return false;
   return true;
 }
 
-/// Every pole strictly left of Re s = −margin.
+/// Every pole strictly left of Re s = −margin, judged in at least double precision; Error
+/// `invalid_argument` for a margin that is not finite, `not_converged` / `non_finite` when the
+/// eigenvalues cannot be computed.
+template <Scalar S, int N, int M, int P>
+[[nodiscard]] Result<bool> stability(const ContinuousStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
+  using W = detail::WorkScalar<S>;
+  if (!is_finite(margin)) return make_error(ErrorCode::invalid_argument, "stability: margin = ", margin, " must be finite");
+  std::array<W, capacity<N>> re{}, im{};
+  if (!detail::model_eigenvalues(sys, re, im)) return detail::eigenvalue_error("stability", re, im, sys.order());
+  for (Index i = 0; i < sys.order(); ++i)
+    if (!(re[static_cast<std::size_t>(i)] < -W(margin))) return false;
+  return true;
+}
+
+/// Every pole strictly inside the circle |z| < 1 − margin (`stability` as a bool: false also
+/// when it is an Error — use `stability` to tell "unstable" from "cannot be judged").
+template <Scalar S, int N, int M, int P>
+[[nodiscard]] bool is_stable(const DiscreteStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
+  const auto r = stability(sys, margin);
+  return r.ok() && *r;
+}
+
+/// Every pole strictly left of Re s = −margin (`stability` as a bool, false also on an Error).
 template <Scalar S, int N, int M, int P>
 [[nodiscard]] bool is_stable(const ContinuousStateSpace<S, N, M, P>& sys, S margin = S(0)) noexcept {
-  const auto p = poles(sys);
-  for (Index i = 0; i < p.size(); ++i)
-    if (!(p[i].real() < -margin)) return false;
-  return true;
+  const auto r = stability(sys, margin);
+  return r.ok() && *r;
 }
 
 /// [B AB A²B … Aⁿ⁻¹B], n × n·M (N·M is a dimension too: up_to<Max·M> for N = up_to<Max>).
@@ -220,16 +292,17 @@ template <class Sys>
   return o;
 }
 
-/// Rank and condition number of the controllability matrix.
+/// Rank and condition number of the controllability matrix. (The model is finite; should a
+/// power of A overflow, the matrix is not finite and the report says rank 0, condition ∞.)
 template <class Sys>
 [[nodiscard]] auto controllability(const Sys& sys) noexcept {
-  return rank_report(controllability_matrix(sys));
+  return detail::rank_of_finite(controllability_matrix(sys), typename Sys::scalar_type(-1));
 }
 
-/// Rank and condition number of the observability matrix.
+/// Rank and condition number of the observability matrix (as `controllability`).
 template <class Sys>
 [[nodiscard]] auto observability(const Sys& sys) noexcept {
-  return rank_report(observability_matrix(sys));
+  return detail::rank_of_finite(observability_matrix(sys), typename Sys::scalar_type(-1));
 }
 
 namespace detail {

@@ -69,10 +69,6 @@ namespace magctl {
 
 namespace detail {
 
-/// The precision discretisation computes in: at least double.
-template <Scalar S>
-using WorkScalar = std::conditional_t<(sizeof(S) < sizeof(double)), double, S>;
-
 template <Scalar S>
 [[nodiscard]] Status check_sample_time(const char* who, S t) noexcept {
   if (!is_finite(t)) return make_error(ErrorCode::non_finite, who, ": sample_time = ", t, " must be finite");
@@ -87,9 +83,20 @@ template <class W, int N>
   return solve_full_pivot(x.data(), N, inv.data(), N, perm.data());
 }
 
+/// The 1-norm of a K×K matrix.
+template <class W, int K>
+[[nodiscard]] W norm_1(const Mat<W, K, K>& x) noexcept {
+  return x.cwiseAbs().colwise().sum().maxCoeff();
+}
+
 /// e^X by scaling and squaring with the [13/13] Padé approximant (Higham 2005, the degree
 /// MATLAB's expm uses for all but small norms; used here for every norm: one extra product at
-/// most, and no per-degree code). X/2^s with ‖X/2^s‖₁ ≤ θ₁₃ = 5.37, then s squarings.
+/// most, and no per-degree code). The number of squarings s is Al-Mohy & Higham's (2009,
+/// Algorithm 5.1 for degree 13): from η = min(max(d₆, d₈), max(d₈, d₁₀)), d_k = ‖X^k‖₁^{1/k}
+/// (exact norms here: K is small), s = ⌈log₂(η/θ₁₃)⌉ ≥ 0, plus ℓ = ⌈log₂(α/u)/26⌉ ≥ 0 with
+/// α = |c₂₇| ‖|X/2^s|²⁷‖₁ / ‖X/2^s‖₁, the leading term of the backward error. For a
+/// non-normal X (‖X^k‖^{1/k} ≪ ‖X‖) this takes far fewer squarings than ‖X‖₁/θ₁₃ would —
+/// each one doubles the rounding error: [−1 1e8; 0 −2] needs 7 instead of 25.
 template <class W, int K>
 [[nodiscard]] Mat<W, K, K> expm_pade13(const Mat<W, K, K>& x) noexcept {
   constexpr W b[14] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
@@ -97,10 +104,42 @@ template <class W, int K>
                        1323241920.0,        40840800.0,          960960.0,           16380.0,
                        182.0,               1.0};
   constexpr W theta13 = W(5.371920351148152);
-  const W norm1 = x.cwiseAbs().colwise().sum().maxCoeff();
+  constexpr W log2_c27 = W(-116.447004251763);  // log₂((13!)² / (26! 27!))
+  const W norm1 = norm_1<W, K>(x);
   if (!std::isfinite(norm1)) return Mat<W, K, K>::Constant(std::numeric_limits<W>::quiet_NaN());
   int s = 0;
-  if (norm1 > theta13) s = std::max(0, static_cast<int>(std::ceil(std::log2(norm1 / theta13))));
+  if (norm1 > theta13) {
+    s = std::max(0, static_cast<int>(std::ceil(std::log2(norm1 / theta13))));  // Higham 2005: an upper bound
+    const Mat<W, K, K> x2 = x * x, x4 = x2 * x2, x6 = x4 * x2, x8 = x4 * x4, x10 = x8 * x2;
+    const W d6 = std::pow(norm_1<W, K>(x6), W(1) / 6), d8 = std::pow(norm_1<W, K>(x8), W(1) / 8);
+    const W d10 = std::pow(norm_1<W, K>(x10), W(1) / 10);
+    const W eta = std::min(std::max(d6, d8), std::max(d8, d10));
+    if (std::isfinite(eta))  // else a power overflowed: keep the bound
+      s = std::min(s, std::max(0, static_cast<int>(std::ceil(std::log2(eta / theta13)))));
+  }
+  {
+    // ℓ: ‖|X/2^s|²⁷‖₁ = max of 1ᵀ|X/2^s|²⁷, by 27 vector products rescaled as they go (no overflow).
+    const Mat<W, K, K> ax = (x * std::ldexp(W(1), -s)).cwiseAbs();
+    const W an = norm_1<W, K>(ax);
+    if (an > W(0)) {
+      Eigen::Matrix<W, 1, K> v = Eigen::Matrix<W, 1, K>::Ones();
+      W log2_norm = 0;
+      for (int k = 0; k < 27; ++k) {
+        const Eigen::Matrix<W, 1, K> next = v * ax;
+        const W mx = next.maxCoeff();
+        if (!(mx > W(0))) {
+          log2_norm = -std::numeric_limits<W>::infinity();
+          break;
+        }
+        v = next / mx;
+        log2_norm += std::log2(mx);
+      }
+      const W log2_u = std::log2(std::numeric_limits<W>::epsilon() / W(2));
+      const W log2_alpha = log2_c27 + log2_norm - std::log2(an);
+      if (std::isfinite(log2_alpha))
+        s += std::max(0, static_cast<int>(std::ceil((log2_alpha - log2_u) / W(26))));
+    }
+  }
   const Mat<W, K, K> a = x * std::ldexp(W(1), -s);
   const Mat<W, K, K> I = Mat<W, K, K>::Identity();
   const Mat<W, K, K> a2 = a * a, a4 = a2 * a2, a6 = a4 * a2;
@@ -108,8 +147,9 @@ template <class W, int K>
   const Mat<W, K, K> u = a * u_inner;
   const Mat<W, K, K> v = a6 * (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 + b[0] * I;
   Mat<W, K, K> den = v - u, r = u + v;
-  std::array<Index, K> perm{};
-  (void)solve_full_pivot(den.data(), K, r.data(), K, perm.data());  // V − U is invertible for ‖A‖₁ ≤ θ₁₃
+  // Row pivoting only: for a triangular A, V − U is triangular and stays so (a column exchange
+  // would mix a large off-diagonal entry into the pivots: 4.5 % error on [−1 1e8; 0 −2]).
+  (void)solve_partial_pivot(den.data(), K, r.data(), K);  // V − U is invertible for ‖A‖₁ ≤ θ₁₃
   for (int i = 0; i < s; ++i) {
     const Mat<W, K, K> sq = r * r;
     r = sq;

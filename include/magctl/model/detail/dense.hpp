@@ -8,9 +8,11 @@
 /// | kernel                | what                                                  | source |
 /// |-----------------------|-------------------------------------------------------|--------|
 /// | `solve_full_pivot`    | A X = B by Gaussian elimination with complete pivoting; A's rank with Eigen's FullPivLU rule (pivots above n·ε·max pivot) | Golub & Van Loan §3.4.8 |
+/// | `solve_partial_pivot` | A X = B by Gaussian elimination with row (partial) pivoting: keeps a triangular A triangular (no elimination, plain back substitution), where column exchanges would mix its columns | Golub & Van Loan §3.4.3 |
 /// | `jacobi_singular_values` | one-sided (Hestenes) Jacobi: rotate column pairs until orthogonal; σ = column norms, largest first | Demmel & Veselić, SIAM J. Matrix Anal. Appl. 13 (1992) |
 ///
-/// Both are backward stable; the Jacobi singular values have high relative accuracy.
+/// All are backward stable (partial pivoting in practice); the Jacobi singular values have high
+/// relative accuracy.
 
 #include <algorithm>
 #include <cmath>
@@ -34,6 +36,56 @@ template <class T>
 struct RealOf<std::complex<T>> {
   using type = T;
 };
+
+/// The precision the offline kernels compute in for a model of scalar S: at least double
+/// (a float model is widened, and its results rounded once).
+template <class S>
+using WorkScalar = std::conditional_t<(sizeof(S) < sizeof(double)), double, S>;
+
+/// Solves A X = B in place by LU with partial (row) pivoting: `a` (n×n, column-major,
+/// overwritten by its factors), `b` (n×m, column-major, overwritten by X). Returns false when
+/// a pivot is zero (then X has non-finite entries). For an upper triangular A no row is
+/// exchanged and nothing is eliminated: X is A's back substitution, exact to rounding in each
+/// entry however large the off-diagonal entries are. T: float, double, or std::complex of them.
+template <class T>
+[[nodiscard]] bool solve_partial_pivot(T* a, Index n, T* b, Index m) noexcept {
+  using R = typename RealOf<T>::type;
+  const auto A = [a, n](Index i, Index j) -> T& { return a[i + j * n]; };
+  const auto B = [b, n](Index i, Index j) -> T& { return b[i + j * n]; };
+  bool nonsingular = true;
+  for (Index k = 0; k < n; ++k) {
+    Index pi = k;
+    R best = std::abs(A(k, k));
+    for (Index i = k + 1; i < n; ++i)
+      if (std::abs(A(i, k)) > best) {
+        best = std::abs(A(i, k));
+        pi = i;
+      }
+    if (pi != k) {
+      for (Index j = 0; j < n; ++j) std::swap(A(k, j), A(pi, j));
+      for (Index j = 0; j < m; ++j) std::swap(B(k, j), B(pi, j));
+    }
+    if (!(best > R(0))) {
+      nonsingular = false;
+      continue;
+    }
+    const T pivot = A(k, k);
+    for (Index i = k + 1; i < n; ++i) {
+      if (A(i, k) == T(0)) continue;
+      const T f = A(i, k) / pivot;
+      A(i, k) = f;
+      for (Index j = k + 1; j < n; ++j) A(i, j) -= f * A(k, j);
+      for (Index j = 0; j < m; ++j) B(i, j) -= f * B(k, j);
+    }
+  }
+  for (Index j = 0; j < m; ++j)
+    for (Index k = n - 1; k >= 0; --k) {
+      T s = B(k, j);
+      for (Index i = k + 1; i < n; ++i) s -= A(k, i) * B(i, j);
+      B(k, j) = s / A(k, k);
+    }
+  return nonsingular;
+}
 
 /// Solves A X = B in place: `a` (n×n, column-major, overwritten by its LU factors), `b` (n×m,
 /// column-major, overwritten by X), `col_perm` n indices of workspace. Returns true if A is

@@ -1,9 +1,13 @@
 #pragma once
 /// \file model/detail/eigenvalues.hpp
 /// Eigenvalues of a small real square matrix, for `poles(sys)`, `Polynomial::roots()` and the
-/// ZOH inverse's check: balancing, reduction to upper Hessenberg form by Householder
-/// reflections, then the Francis double-shift QR iteration on the Hessenberg matrix.
+/// ZOH inverse's check: range scaling, balancing, reduction to upper Hessenberg form by
+/// Householder reflections, then the Francis double-shift QR iteration on the Hessenberg matrix.
 ///
+///     range:      A ← 2⁻ᵉ A when max|aᵢⱼ| lies outside [smlnum, bignum], smlnum = √(min normal)/ε,
+///                 bignum = 1/smlnum (LAPACK xGEEV's rule); the eigenvalues are multiplied back
+///                 by 2ᵉ (exact). Without it the iteration's squares and products overflow for
+///                 entries ≳ 1e154 (double) / 1e19 (float) and underflow for ≲ 1e-154 / 1e-19.
 ///     balance:    D⁻¹ A D, D a diagonal of powers of 2 (exact), rows and columns of similar norm
 ///     Hessenberg: Qᵀ A Q = H, Q = P₁ … P_{n−2},  P_k = I − v vᵀ/h  (Householder)
 ///     QR:         H ← Zᵀ H Z, Z from the double shift (the two eigenvalues of the trailing 2×2),
@@ -13,13 +17,15 @@
 /// Sources: Parlett & Reinsch, "Balancing a matrix for calculation of eigenvalues and
 /// eigenvectors", Numer. Math. 13 (1969); Golub & Van Loan, *Matrix Computations*, 4th ed.,
 /// §7.4–7.5 (Hessenberg reduction, Francis QR step); Wilkinson & Reinsch, *Handbook for
-/// Automatic Computation II* (1971), procedure hqr. The same algorithm as LAPACK's dgeev
+/// Automatic Computation II* (1971), procedure hqr; Anderson et al., *LAPACK Users' Guide*,
+/// 3rd ed. (1999), dgeev (the range scaling). The same algorithm as LAPACK's dgeev
 /// (eigenvalues only) and Eigen's RealSchur, written once per scalar type on a column-major
 /// array, so that it compiles in a fraction of a second instead of instantiating Eigen's
-/// solver per matrix size (≈ 20 s each with GCC at -O1). Backward stable: the computed
+/// solver per matrix size (≈ 8 s each with GCC at -O1). Backward stable: the computed
 /// eigenvalues are exact for a matrix within a few ε‖A‖ of A. O(n³) (≈ 10 n³ flops), noexcept,
 /// no heap: the caller provides the n×n array (overwritten) and the n-element outputs.
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -33,14 +39,27 @@ namespace magctl::detail {
 /// a complex pair is stored as two consecutive entries (im > 0 first). `is_hessenberg`: a is
 /// already upper Hessenberg (a companion matrix), skip the reduction. False if the QR iteration
 /// did not converge (60 steps for one eigenvalue, exceptional shifts every 10) or the input
-/// is not finite; then re and im hold NaN.
+/// is not finite — then re and im hold NaN — or an eigenvalue lies beyond the range of S
+/// (|λ| > max, possible only for max|aᵢⱼ| within a factor n of it) — then it holds ±inf.
 template <Scalar S>
 [[nodiscard]] bool real_eigenvalues(S* a, Index n, bool is_hessenberg, S* re, S* im) noexcept {
   const auto at = [a, n](Index i, Index j) -> S& { return a[i + j * n]; };
   const S nan = std::numeric_limits<S>::quiet_NaN();
   for (Index k = 0; k < n; ++k) re[k] = im[k] = nan;
-  for (Index k = 0; k < n * n; ++k)
+  S anrm = 0;
+  for (Index k = 0; k < n * n; ++k) {
     if (!std::isfinite(a[k])) return false;
+    anrm = std::max(anrm, std::abs(a[k]));
+  }
+  // Range scaling by a power of two (exact, except for entries that become subnormal, which
+  // are below ε·max|aᵢⱼ| and so within the backward error anyway).
+  const S smlnum = std::sqrt(std::numeric_limits<S>::min()) / std::numeric_limits<S>::epsilon();
+  const S bignum = S(1) / smlnum;
+  int range_exp = 0;
+  if (anrm > S(0) && (anrm < smlnum || anrm > bignum)) {
+    range_exp = std::ilogb(anrm);
+    for (Index k = 0; k < n * n; ++k) a[k] = std::ldexp(a[k], -range_exp);
+  }
 
   // Balancing (Parlett–Reinsch, radix 2: exact). Bounded sweeps: it converges in a few.
   for (int sweep = 0; sweep < 100; ++sweep) {
@@ -237,6 +256,14 @@ template <Scalar S>
   }
   for (Index k = 0; k < n; ++k)
     if (!std::isfinite(re[k]) || !std::isfinite(im[k])) return false;
+  if (range_exp != 0) {
+    for (Index k = 0; k < n; ++k) {
+      re[k] = std::ldexp(re[k], range_exp);
+      im[k] = std::ldexp(im[k], range_exp);
+    }
+    for (Index k = 0; k < n; ++k)
+      if (!std::isfinite(re[k]) || !std::isfinite(im[k])) return false;
+  }
   return true;
 }
 
