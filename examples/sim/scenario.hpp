@@ -461,8 +461,10 @@ inline PlantSpec parse_plant(const nlohmann::json& j) {
   return p;
 }
 
-inline ReferenceSpec parse_reference(const nlohmann::json& j, double fs) {
-  Obj o(j, "/reference");
+/// `ptr`: the object's JSON pointer in its document ("/reference" in a scenario, "" in a file
+/// that is one reference object, "/references/2" in a commissioning spec).
+inline ReferenceSpec parse_reference(const nlohmann::json& j, double fs, const std::string& ptr = "/reference") {
+  Obj o(j, ptr);
   ReferenceSpec r;
   r.type = as_choice<ReferenceType>(o.need("type"), o.at("type"),
                                     {{"sine", ReferenceType::sine},

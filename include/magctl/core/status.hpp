@@ -16,6 +16,8 @@ enum class Fault : std::uint8_t {
   rate_limited = 1u << 2,      ///< the output hit its rate limit
   sensor_timeout = 1u << 3,    ///< the measurement did not arrive (hardware adapters)
   ill_conditioned = 1u << 4,   ///< a numerical outcome is unreliable (estimators)
+  out_of_range = 1u << 5,      ///< a finite measurement outside the sensor's range was held out of the state
+  guard_tripped = 1u << 6,     ///< a run-time guard froze a learning memory (stays set until reset)
 };
 
 [[nodiscard]] constexpr Fault operator|(Fault a, Fault b) noexcept {
@@ -39,6 +41,8 @@ constexpr Fault& operator|=(Fault& a, Fault b) noexcept { return a = a | b; }
     case Fault::rate_limited: return "rate limited";
     case Fault::sensor_timeout: return "sensor timeout";
     case Fault::ill_conditioned: return "ill conditioned";
+    case Fault::out_of_range: return "measurement out of range";
+    case Fault::guard_tripped: return "memory guard tripped";
   }
   return "several faults";
 }

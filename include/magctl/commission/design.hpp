@@ -1,0 +1,473 @@
+#pragma once
+/// \file commission/design.hpp
+/// Automatic design on identified models: the loop delay from an FIR fit, ARX structure and order
+/// selection that keeps the winner physical, the feedback gain from robust margins, and the
+/// learning memory (Q, the model-inverse FIR L and the lead m) from the small-gain condition
+/// checked at gain ±20 % and at the identified delay and one sample more. Offline, double.
+///
+/// Models follow the timing rule (docs/timing.md): y(k) + a1 y(k−1) + … = b0 u(k − nk) + … with
+/// the rows of a commissioning record, so nk counts the whole loop delay (nk = 1: none).
+///
+/// ## Feedback (Åström & Murray, Feedback Systems 2008, §12.5: the modulus margin)
+/// C(z) = kp + ki z⁻¹/(1 − z⁻¹). The largest gain on a logarithmic grid for which every perturbed
+/// model g z^{−δ} G (g ∈ {0.8, 1, 1.2}, δ ∈ {0, 1}) gives a stable closed loop (the roots of
+/// A (1 − z⁻¹) + g z^{−nk−δ} B (kp (1 − z⁻¹) + ki z⁻¹), Schur–Cohn) with min_ω |1 + L| ≥ 0.5, is
+/// halved. With a memory the loop uses kp alone (an integrator makes P = G/(1 + GC) vanish at
+/// DC, where no FIR inverse can follow it, and the memory holds DC itself with Q(1) = 1).
+///
+/// ## Memory (Tomizuka, Tsao & Chew 1989; Longman 2000)
+/// P = G/(1 + G C). L = Σ l_i z^{−i} minimises Σ_ω |e^{jωm} L P − 1|² + μ‖l‖² over ω ≤ 1.5 ω_c,
+/// for each lead m; Q is a Blackman-windowed sinc with cutoff ω_c (Q(1) = 1, max |Q| ≤ 1). The
+/// design takes the widest ω_c of a ladder and then the largest gain kr (L ← kr L) for which
+/// max_{ω, g, δ} |Q (1 − e^{jωm} kr L P_{g,δ})| ≤ 1 − margin.
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <cstdint>
+#include <limits>
+#include <numbers>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "magctl/core/error.hpp"
+#include "magctl/ident/arx.hpp"
+#include "magctl/model/polynomial.hpp"
+
+namespace magctl::commission {
+
+using cplx = std::complex<double>;
+
+/// y = z^{−nk} B/A u (+ intercept), coefficients in z⁻¹, A monic.
+struct LinearModel {
+  std::vector<double> a{1.0}, b;
+  int nk = 1;
+  double intercept = 0;
+  double fit_percent = 0;  ///< validation simulation fit
+
+  [[nodiscard]] cplx response(double omega) const noexcept {
+    const cplx z1 = std::polar(1.0, -omega);
+    cplx num = 0, den = 0, p = 1;
+    for (double c : b) {
+      num += c * p;
+      p *= z1;
+    }
+    p = 1;
+    for (double c : a) {
+      den += c * p;
+      p *= z1;
+    }
+    return num / den * std::pow(z1, nk);
+  }
+  [[nodiscard]] double dc_gain() const noexcept {
+    double n = 0, d = 0;
+    for (double c : b) n += c;
+    for (double c : a) d += c;
+    return n / d;
+  }
+};
+
+/// One candidate of the order search and what happened to it.
+struct Candidate {
+  int na = 0, nb = 0, nk = 0;
+  double fit_percent = std::numeric_limits<double>::quiet_NaN();
+  std::string verdict;  ///< "kept", or why it was skipped
+};
+
+struct Identification {
+  LinearModel model;
+  int fir_delay = 0;  ///< nk read off the FIR fit
+  std::vector<Candidate> candidates;
+  std::string choice;  ///< a sentence: why this model
+};
+
+namespace detail {
+
+/// Simulates the model over (u, y) rows from the measured start; NaN-free inputs.
+inline std::vector<double> simulate(const LinearModel& m, std::span<const double> u, std::span<const double> y) {
+  std::vector<double> ys(u.size());
+  const int na = static_cast<int>(m.a.size()) - 1, nb = static_cast<int>(m.b.size());
+  const int start = std::max(na, m.nk + nb - 1);
+  for (std::size_t k = 0; k < u.size(); ++k) {
+    const int kk = static_cast<int>(k);
+    if (kk < start) {
+      ys[k] = y[k];
+      continue;
+    }
+    double v = m.intercept;
+    for (int i = 1; i <= na; ++i) v -= m.a[static_cast<std::size_t>(i)] * ys[static_cast<std::size_t>(kk - i)];
+    for (int j = 0; j < nb; ++j) v += m.b[static_cast<std::size_t>(j)] * u[static_cast<std::size_t>(kk - m.nk - j)];
+    ys[k] = v;
+  }
+  return ys;
+}
+
+inline double fit_percent(std::span<const double> y, std::span<const double> ys, std::size_t from) {
+  double mean = 0;
+  std::size_t n = 0;
+  for (std::size_t k = from; k < y.size(); ++k, ++n) mean += y[k];
+  if (n == 0) return -std::numeric_limits<double>::infinity();
+  mean /= static_cast<double>(n);
+  double e2 = 0, v2 = 0;
+  for (std::size_t k = from; k < y.size(); ++k) {
+    e2 += (y[k] - ys[k]) * (y[k] - ys[k]);
+    v2 += (y[k] - mean) * (y[k] - mean);
+  }
+  if (!std::isfinite(e2)) return -std::numeric_limits<double>::infinity();
+  return 100 * (1 - std::sqrt(e2 / v2));
+}
+
+/// Polynomial in z⁻¹ stable (roots inside the unit circle), any length.
+inline bool poly_stable(const std::vector<double>& c) {
+  if (c.size() > 96) return false;
+  auto p = Polynomial<double, 96>::make(std::span<const double>(c));
+  return p && p->is_stable();
+}
+
+inline std::vector<double> poly_mul(const std::vector<double>& x, const std::vector<double>& y) {
+  std::vector<double> r(x.size() + y.size() - 1, 0.0);
+  for (std::size_t i = 0; i < x.size(); ++i)
+    for (std::size_t j = 0; j < y.size(); ++j) r[i + j] += x[i] * y[j];
+  return r;
+}
+
+inline std::vector<double> poly_add(std::vector<double> x, const std::vector<double>& y) {
+  if (y.size() > x.size()) x.resize(y.size(), 0.0);
+  for (std::size_t i = 0; i < y.size(); ++i) x[i] += y[i];
+  return x;
+}
+
+/// Solves (M + μ I) x = v for a symmetric positive definite M (Cholesky; n small).
+inline std::vector<double> spd_solve(std::vector<double> m, std::vector<double> v, std::size_t n) {
+  for (std::size_t j = 0; j < n; ++j) {
+    double d = m[j * n + j];
+    for (std::size_t k = 0; k < j; ++k) d -= m[j * n + k] * m[j * n + k];
+    d = std::sqrt(std::max(d, 1e-300));
+    m[j * n + j] = d;
+    for (std::size_t i = j + 1; i < n; ++i) {
+      double s = m[i * n + j];
+      for (std::size_t k = 0; k < j; ++k) s -= m[i * n + k] * m[j * n + k];
+      m[i * n + j] = s / d;
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    double s = v[i];
+    for (std::size_t k = 0; k < i; ++k) s -= m[i * n + k] * v[k];
+    v[i] = s / m[i * n + i];
+  }
+  for (std::size_t ii = n; ii-- > 0;) {
+    double s = v[ii];
+    for (std::size_t k = ii + 1; k < n; ++k) s -= m[k * n + ii] * v[k];
+    v[ii] = s / m[ii * n + ii];
+  }
+  return v;
+}
+
+/// Linear interpolation over failed (NaN) samples; the count replaced.
+inline std::int64_t fill_gaps(std::vector<double>& y) {
+  std::int64_t filled = 0;
+  std::size_t last = y.size();
+  for (std::size_t k = 0; k < y.size(); ++k) {
+    if (std::isfinite(y[k])) {
+      if (last == y.size() && k > 0)
+        for (std::size_t j = 0; j < k; ++j) y[j] = y[k];
+      else if (last + 1 < k)
+        for (std::size_t j = last + 1; j < k; ++j)
+          y[j] = y[last] + (y[k] - y[last]) * static_cast<double>(j - last) / static_cast<double>(k - last);
+      filled += static_cast<std::int64_t>(k - (last == y.size() ? 0 : last + 1));
+      last = k;
+    }
+  }
+  if (last != y.size())
+    for (std::size_t j = last + 1; j < y.size(); ++j) {
+      y[j] = y[last];
+      ++filled;
+    }
+  return filled;
+}
+
+}  // namespace detail
+
+/// The loop delay: the first FIR tap (nk = 0, 24 taps, intercept) larger than a quarter of the
+/// largest and 3 standard errors.
+[[nodiscard]] inline Result<int> estimate_delay(std::span<const double> u, std::span<const double> y, int taps = 24) {
+  auto fir = ident::fit_fir<double>(u, y, taps, 0, true);
+  if (!fir) return fir.error();
+  const auto& th = fir->theta;
+  double big = 0;
+  for (int i = 0; i < taps; ++i) big = std::max(big, std::abs(th(i)));
+  for (int i = 0; i < taps; ++i)
+    if (std::abs(th(i)) > 0.25 * big && std::abs(th(i)) > 3 * fir->std_errors(i)) return i;
+  return make_error(ErrorCode::rank_deficient, "estimate_delay: no FIR tap stands out of the noise: the input does not move the output");
+}
+
+/// ARX structure and orders by a holdout: estimate on the first 70 %, simulate the whole record
+/// and score the last 30 %. Skipped: fits whose A is unstable (the stroke showed a stable
+/// actuator), non-minimum-phase fits whose b0 lies within 3 standard errors of zero (the zero
+/// outside the unit circle is the dead time's rounding, not physics: nk + 1 fits it), fits the
+/// least squares refuses. The simplest candidate within 1 % of the best fit wins.
+[[nodiscard]] inline Result<Identification> identify(std::span<const double> u_in, std::span<const double> y_in,
+                                                     int max_na = 6, int max_nb = 4) {
+  std::vector<double> u(u_in.begin(), u_in.end()), y(y_in.begin(), y_in.end());
+  detail::fill_gaps(y);
+  Identification id;
+  auto d = estimate_delay(u, y);
+  if (!d) return d.error();
+  id.fir_delay = *d;
+  const std::size_t n = u.size(), split = n * 7 / 10;
+  std::span<const double> ue(u.data(), split), ye(y.data(), split);
+  double best = -std::numeric_limits<double>::infinity();
+  std::vector<std::pair<LinearModel, int>> kept;
+  for (int nk = std::max(1, id.fir_delay); nk <= id.fir_delay + 1; ++nk)
+    for (int na = 1; na <= max_na; ++na)
+      for (int nb = 1; nb <= max_nb; ++nb) {
+        Candidate c{na, nb, nk, std::numeric_limits<double>::quiet_NaN(), ""};
+        auto f = ident::fit_arx<double>(ue, ye, ident::ArxOrders{na, nb, nk, true});
+        if (!f) {
+          c.verdict = std::string("refused: ") + std::string(f.error().what());
+          id.candidates.push_back(c);
+          continue;
+        }
+        LinearModel m;
+        m.a.assign(static_cast<std::size_t>(na + 1), 0.0);
+        m.a[0] = 1;
+        for (int i = 0; i < na; ++i) m.a[static_cast<std::size_t>(i + 1)] = f->theta(i);
+        m.b.resize(static_cast<std::size_t>(nb));
+        for (int j = 0; j < nb; ++j) m.b[static_cast<std::size_t>(j)] = f->theta(na + j);
+        m.nk = nk;
+        m.intercept = f->theta(na + nb);
+        if (!detail::poly_stable(m.a)) {
+          c.verdict = "skipped: unstable A (the actuator settles at rest)";
+          id.candidates.push_back(c);
+          continue;
+        }
+        if (nb > 1 && !detail::poly_stable(m.b)) {
+          const double b0 = m.b[0], se = f->std_errors(na);
+          if (std::abs(b0) < 3 * se) {
+            c.verdict = "skipped: non-minimum-phase with b0 = " + std::to_string(b0) + " within 3 standard errors (" +
+                        std::to_string(se) + ") of zero: the dead time is nk + 1";
+            id.candidates.push_back(c);
+            continue;
+          }
+        }
+        const auto ys = detail::simulate(m, u, y);
+        c.fit_percent = detail::fit_percent(y, ys, split);
+        m.fit_percent = c.fit_percent;
+        c.verdict = "kept";
+        best = std::max(best, c.fit_percent);
+        kept.emplace_back(m, na + nb);
+        id.candidates.push_back(c);
+      }
+  if (kept.empty()) return make_error(ErrorCode::rank_deficient, "identify: no ARX candidate is physical (see the candidates)");
+  const std::pair<LinearModel, int>* pick = nullptr;
+  for (const auto& k : kept)
+    if (k.first.fit_percent >= best - 1.0 && (pick == nullptr || k.second < pick->second)) pick = &k;
+  id.model = pick->first;
+  id.choice = "ARX na = " + std::to_string(id.model.a.size() - 1) + ", nb = " + std::to_string(id.model.b.size()) +
+              ", nk = " + std::to_string(id.model.nk) + ": the fewest parameters within 1 % of the best validation fit (" +
+              std::to_string(best) + " %)";
+  return id;
+}
+
+/// A model response with the loop's perturbation: gain g, δ more samples of delay.
+struct Perturbation {
+  double gain = 1;
+  int extra_delay = 0;
+};
+
+[[nodiscard]] inline std::vector<Perturbation> robust_set() {
+  return {{1, 0}, {0.8, 0}, {1.2, 0}, {1, 1}, {0.8, 1}, {1.2, 1}};
+}
+
+/// C(e^{jω}) of kp + ki z⁻¹/(1 − z⁻¹).
+[[nodiscard]] inline cplx feedback_response(double kp, double ki, double omega) noexcept {
+  if (ki == 0) return kp;  // (0 · z⁻¹/(1 − z⁻¹) would be NaN at ω = 0)
+  const cplx z1 = std::polar(1.0, -omega);
+  return kp + ki * z1 / (1.0 - z1);
+}
+
+/// Stable closed loop and modulus margin ≥ `modulus` for every perturbation.
+[[nodiscard]] inline bool feedback_robust(const LinearModel& m, double kp, double ki, double modulus = 0.5) {
+  for (const auto& p : robust_set()) {
+    // A (1 − z⁻¹) + g z^{−nk−δ} B (kp (1 − z⁻¹) + ki z⁻¹)   (ki = 0: A + g z^{−nk−δ} B kp)
+    std::vector<double> ctrl = ki > 0 ? std::vector<double>{kp, ki - kp} : std::vector<double>{kp};
+    std::vector<double> left = ki > 0 ? detail::poly_mul(m.a, {1.0, -1.0}) : m.a;
+    std::vector<double> delayed(static_cast<std::size_t>(m.nk + p.extra_delay), 0.0);
+    for (double c : m.b) delayed.push_back(p.gain * c);
+    const auto ch = detail::poly_add(left, detail::poly_mul(delayed, ctrl));
+    if (!detail::poly_stable(ch)) return false;
+    for (int i = 1; i <= 1024; ++i) {
+      const double w = std::numbers::pi * i / 1024;
+      const cplx l = p.gain * m.response(w) * std::polar(1.0, -w * p.extra_delay) * feedback_response(kp, ki, w);
+      if (std::abs(1.0 + l) < modulus) return false;
+    }
+  }
+  return true;
+}
+
+struct FeedbackDesign {
+  double kp = 0, ki = 0;          ///< deployed with the memory: kp only (ki = 0)
+  double kp_alone = 0, ki_alone = 0;  ///< without a memory (aperiodic references)
+  std::string note;
+};
+
+/// The largest robust gain on a grid, halved: kp alone (with the memory) and ki (+ kp/4) alone.
+[[nodiscard]] inline FeedbackDesign design_feedback(const LinearModel& m) {
+  FeedbackDesign d;
+  const double g0 = std::max(std::abs(m.dc_gain()), 1e-12);
+  const auto largest = [&](auto passes) {
+    double last = 0;
+    for (int i = 0; i <= 60; ++i) {
+      const double k = std::pow(10.0, -5.0 + 6.0 * i / 60.0) / g0;  // 1e-5 … 10 over the DC gain
+      if (!passes(k)) break;
+      last = k;
+    }
+    return last;
+  };
+  d.kp = 0.5 * largest([&](double k) { return feedback_robust(m, k, 0); });
+  d.ki_alone = 0.5 * largest([&](double k) { return feedback_robust(m, 0.25 * d.kp, k); });
+  d.kp_alone = d.ki_alone > 0 ? 0.25 * d.kp : d.kp;
+  if (d.ki_alone > 0 && !feedback_robust(m, d.kp_alone, d.ki_alone)) d.kp_alone = 0;
+  d.note = "kp = " + std::to_string(d.kp) + " (half the largest with modulus margin >= 0.5 at gain 0.8/1/1.2 and delay +0/+1)";
+  return d;
+}
+
+/// Zero-phase Q: Blackman-windowed sinc of cutoff ω_c (rad/sample), half taps q0 … qH, scaled so
+/// that max |Q| = 1 (Q(1) = 1 up to the window's ripple).
+[[nodiscard]] inline std::vector<double> design_q(double wc, int h) {
+  std::vector<double> q(static_cast<std::size_t>(h + 1));
+  const double m = 2.0 * h;
+  for (int i = 0; i <= h; ++i) {
+    const double n = i + h;  // window index of tap i in 0 … 2H
+    const double w = 0.42 - 0.5 * std::cos(2 * std::numbers::pi * n / m) + 0.08 * std::cos(4 * std::numbers::pi * n / m);
+    const double s = i == 0 ? wc / std::numbers::pi : std::sin(wc * i) / (std::numbers::pi * i);
+    q[static_cast<std::size_t>(i)] = w * s;
+  }
+  const auto resp = [&](double th) {
+    double v = q[0];
+    for (int i = 1; i <= h; ++i) v += 2 * q[static_cast<std::size_t>(i)] * std::cos(i * th);
+    return v;
+  };
+  double peak = 0;
+  for (int g = 0; g <= 1024; ++g) peak = std::max(peak, std::abs(resp(std::numbers::pi * g / 1024)));
+  const double dc = resp(0);
+  const double scale = 1.0 / std::max(peak, dc);
+  for (auto& v : q) v *= scale;
+  return q;
+}
+
+[[nodiscard]] inline double q_response(const std::vector<double>& q, double th) noexcept {
+  double v = q[0];
+  for (std::size_t i = 1; i < q.size(); ++i) v += 2 * q[i] * std::cos(static_cast<double>(i) * th);
+  return v;
+}
+
+/// P = G/(1 + G C) with the perturbation.
+[[nodiscard]] inline cplx learning_path(const LinearModel& m, double kp, double ki, const Perturbation& p, double w) {
+  const cplx g = p.gain * m.response(w) * std::polar(1.0, -w * p.extra_delay);
+  return g / (1.0 + g * feedback_response(kp, ki, w));
+}
+
+struct MemoryDesign {
+  bool ok = false;
+  double cutoff = 0;        ///< ω_c, rad/sample
+  double cutoff_hz = 0;
+  double gain = 0;          ///< kr
+  int lead = 0;
+  std::vector<double> filter, q;
+  double worst = 0;         ///< max |Q (1 − e^{jωm} L P)| over the robust set
+  double nominal = 0;       ///< the same at the nominal model
+  std::string note;
+};
+
+/// max_ω |Q (1 − e^{jωm} L P)| for one perturbation.
+[[nodiscard]] inline double small_gain(const LinearModel& m, double kp, double ki, const Perturbation& p,
+                                       const std::vector<double>& filter, int lead, const std::vector<double>& q,
+                                       int grid = 1024) {
+  double worst = 0;
+  for (int i = 0; i <= grid; ++i) {
+    const double w = std::numbers::pi * i / grid;
+    cplx l = 0;
+    for (std::size_t t = 0; t < filter.size(); ++t) l += filter[t] * std::polar(1.0, -w * static_cast<double>(t));
+    const cplx v = q_response(q, w) * (1.0 - std::polar(1.0, w * lead) * l * learning_path(m, kp, ki, p, w));
+    const double a = std::abs(v);
+    if (!std::isfinite(a)) return std::numeric_limits<double>::infinity();
+    worst = std::max(worst, a);
+  }
+  return worst;
+}
+
+/// The memory: widest cutoff of the ladder, then the largest kr, passing the robust small-gain
+/// check with `margin`; `max_lead` from the shortest period it must serve (⌊N⌋ − H − 1).
+[[nodiscard]] inline MemoryDesign design_memory(const LinearModel& m, double kp, double ki, int max_lead, int taps = 32,
+                                                int q_half = 16, double margin = 0.03) {
+  MemoryDesign best;
+  const double ladder[] = {0.5, 0.4, 0.32, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
+  const double gains[] = {0.8, 0.6, 0.45, 0.33, 0.25};
+  const auto set = robust_set();
+  max_lead = std::clamp(max_lead, 0, 64);
+  for (const double frac : ladder) {
+    const double wc = frac * std::numbers::pi;
+    const auto q = design_q(wc, q_half);
+    // L by least squares for each lead; keep the lead with the smallest residual.
+    const int grid = 256;
+    const double band = std::min(std::numbers::pi, 1.5 * wc);
+    double best_res = std::numeric_limits<double>::infinity();
+    std::vector<double> best_l;
+    int best_m = 0;
+    for (int lead = 0; lead <= max_lead; ++lead) {
+      const auto n = static_cast<std::size_t>(taps);
+      std::vector<double> mm(n * n, 0.0), v(n, 0.0);
+      std::vector<cplx> row(n);
+      for (int g = 0; g <= grid; ++g) {
+        const double w = band * g / grid;
+        const cplx pw = learning_path(m, kp, ki, Perturbation{}, w);
+        for (std::size_t t = 0; t < n; ++t) row[t] = std::polar(1.0, w * (lead - static_cast<double>(t))) * pw;
+        for (std::size_t i = 0; i < n; ++i) {
+          v[i] += row[i].real();  // target 1 + 0j
+          for (std::size_t j = 0; j < n; ++j) mm[i * n + j] += (std::conj(row[i]) * row[j]).real();
+        }
+      }
+      double tr = 0;
+      for (std::size_t i = 0; i < n; ++i) tr += mm[i * n + i];
+      for (std::size_t i = 0; i < n; ++i) mm[i * n + i] += 1e-6 * tr / static_cast<double>(n);
+      auto l = detail::spd_solve(mm, v, n);
+      double res = 0;
+      for (int g = 0; g <= grid; ++g) {
+        const double w = band * g / grid;
+        cplx lw = 0;
+        for (std::size_t t = 0; t < n; ++t) lw += l[t] * std::polar(1.0, -w * static_cast<double>(t));
+        res += std::norm(std::polar(1.0, w * lead) * lw * learning_path(m, kp, ki, Perturbation{}, w) - 1.0);
+      }
+      if (res < best_res) {
+        best_res = res;
+        best_l = l;
+        best_m = lead;
+      }
+    }
+    for (const double kr : gains) {
+      std::vector<double> l = best_l;
+      for (auto& c : l) c *= kr;
+      double worst = 0;
+      for (const auto& p : set) worst = std::max(worst, small_gain(m, kp, ki, p, l, best_m, q));
+      if (worst <= 1 - margin) {
+        best.ok = true;
+        best.cutoff = wc;
+        best.gain = kr;
+        best.lead = best_m;
+        best.filter = l;
+        best.q = q;
+        best.worst = worst;
+        best.nominal = small_gain(m, kp, ki, Perturbation{}, l, best_m, q);
+        best.note = "cutoff " + std::to_string(frac) + " pi, kr = " + std::to_string(kr) + ", lead " + std::to_string(best_m) +
+                    ": max |Q(1 - z^m L P)| = " + std::to_string(worst) + " over gain 0.8/1/1.2 and delay +0/+1";
+        return best;
+      }
+    }
+  }
+  best.note = "no cutoff of the ladder down to 0.05 pi passes the robust small-gain check";
+  return best;
+}
+
+}  // namespace magctl::commission

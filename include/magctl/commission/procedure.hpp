@@ -1,0 +1,286 @@
+#pragma once
+/// \file commission/procedure.hpp
+/// The commissioning procedure: a chain of named steps over one rig, each keeping its result for
+/// the report. noise floor → stroke → feasibility of the references → identification excitation
+/// (two levels) → delay and model → feedback → memory → verification on the rig per reference.
+///
+/// Every step's rig time is summed against the budget; the design runs on the identified model
+/// only (no rig time); the verification runs the deployed controller for a few seconds per
+/// reference and, when it does not settle, retries once with half the learning gain.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "magctl/commission/design.hpp"
+#include "magctl/commission/experiments.hpp"
+#include "magctl/commission/rig.hpp"
+#include "magctl/control/learning_controller.hpp"
+#include "magctl/core/error.hpp"
+
+namespace magctl::commission {
+
+/// The deployed controller of the host tools (double, periods up to 16384 samples).
+using DeployedController = LearningController<double, 16384, 32, 16>;
+using DeployedParams = DeployedController::Params;
+
+/// A reference the user asks for, with what feasibility needs of it.
+struct SpecReference {
+  ReferenceSignal signal;
+  double min = 0, max = 0;  ///< its range over a long stretch
+};
+
+struct Spec {
+  std::vector<SpecReference> references;
+  double experiment_budget_s = 120;
+  double u_limit = std::numeric_limits<double>::infinity();  ///< |u| ≤ u_limit on top of the rig's range
+  double goal_rms_percent = 1;
+};
+
+struct VerificationResult {
+  std::string label;
+  Record record;
+  RunMetrics metrics;
+  double kr = 0;
+};
+
+/// Everything the commissioning found and chose (the provenance of the controller file).
+struct Commissioning {
+  enum class Outcome { written, infeasible } outcome = Outcome::written;
+  RigInfo rig;
+  double u_lo = 0, u_hi = 0;  ///< the command range used (rig range ∩ ±u_limit)
+  NoiseFloor noise;
+  Stroke stroke;
+  std::vector<Record> excitation;
+  std::vector<Identification> identifications;
+  std::size_t chosen_level = 0;
+  FeedbackDesign feedback;
+  MemoryDesign memory;
+  DeployedParams params{};
+  std::vector<VerificationResult> verification;
+  std::vector<std::string> log;          ///< every step, a sentence each
+  std::string infeasible;                ///< why, naming what is reachable
+  double rig_seconds = 0;
+};
+
+namespace detail {
+
+/// Random binary ±level about u_c, a new value every `hold` samples.
+inline std::vector<double> random_binary(double u_c, double level, std::size_t n, int hold, unsigned seed) {
+  std::mt19937 gen(seed);
+  std::bernoulli_distribution coin(0.5);
+  std::vector<double> u(n);
+  double v = u_c + level;
+  for (std::size_t k = 0; k < n; ++k) {
+    if (k % static_cast<std::size_t>(hold) == 0) v = u_c + (coin(gen) ? level : -level);
+    u[k] = v;
+  }
+  return u;
+}
+
+inline std::string fmt(double v, int digits = 4) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+  return buf;
+}
+
+}  // namespace detail
+
+/// The longest period a memory of `DeployedController` serves and the shortest it must, for the
+/// references: N = fs / f0.
+[[nodiscard]] inline int max_lead_for(const Spec& spec, double fs) {
+  int lead = 64;
+  for (const auto& r : spec.references)
+    if (r.signal.fundamental_hz > 0) {
+      const int n0 = static_cast<int>(std::floor(fs / r.signal.fundamental_hz));
+      lead = std::min(lead, n0 - static_cast<int>(DeployedController::q_half) - 1);
+    }
+  return lead;
+}
+
+/// Runs the whole procedure. An Error: the rig failed (or the data could not be used); an
+/// `infeasible` outcome: the references lie beyond what the rig reaches (the message says what).
+[[nodiscard]] inline Result<Commissioning> commission(Rig& rig, const Spec& spec,
+                                                      const std::function<void(const std::string&)>& progress = {}) {
+  Commissioning c;
+  c.rig = rig.info();
+  const double fs = c.rig.sample_rate_hz;
+  const auto say = [&](std::string s) {
+    if (progress) progress(s);
+    c.log.push_back(std::move(s));
+  };
+  c.u_lo = std::max(c.rig.u_min, -spec.u_limit);
+  c.u_hi = std::min(c.rig.u_max, spec.u_limit);
+  if (!(c.u_lo < c.u_hi))
+    return make_error(ErrorCode::invalid_argument, "commission: u_limit_v = ", spec.u_limit, " leaves no command range inside [",
+                      c.rig.u_min, ", ", c.rig.u_max, "]");
+  // The experiments see the narrowed range: a rig view that clips to it.
+  struct Narrowed final : Rig {
+    Narrowed(Rig& r, double lo, double hi) : inner(r), info_(r.info()) {
+      info_.u_min = lo;
+      info_.u_max = hi;
+    }
+    const RigInfo& info() const noexcept override { return info_; }
+    Result<double> do_apply(double u, std::int64_t) override { return inner.apply(u); }
+    Rig& inner;
+    RigInfo info_;
+  } narrowed(rig, c.u_lo, c.u_hi);
+  Session s(narrowed);
+  const auto budget_left = [&] { return spec.experiment_budget_s - narrowed.seconds(); };
+
+  auto nf = measure_noise_floor(s, 0.25);
+  if (!nf) return nf.error();
+  c.noise = std::move(*nf);
+  say("noise floor: rest at " + detail::fmt(c.noise.rest_y) + " " + c.rig.y_unit + ", sigma " + detail::fmt(c.noise.sigma) +
+      " " + c.rig.y_unit + " (" + std::to_string(c.noise.failed) + " failed samples)");
+
+  auto st = measure_stroke(s, std::min(2.0, std::max(0.5, 0.05 * spec.experiment_budget_s)));
+  if (!st) return st.error();
+  c.stroke = std::move(*st);
+  const double span = c.stroke.span_max - c.stroke.span_min;
+  say("stroke: " + detail::fmt(c.stroke.span_min) + " ... " + detail::fmt(c.stroke.span_max) + " " + c.rig.y_unit +
+      " over commands " + detail::fmt(c.u_lo) + " ... " + detail::fmt(c.u_hi) + " " + c.rig.u_unit + " (centre " +
+      detail::fmt(c.stroke.centre) + ", loop width " + detail::fmt(c.stroke.loop_width) + ")");
+  if (!(span > 10 * c.noise.sigma))
+    return make_error(ErrorCode::rank_deficient, "commission: the stroke (", span, " ", c.rig.y_unit.c_str(),
+                      ") is not above the noise (sigma ", c.noise.sigma, "): the command does not move the output");
+
+  // Feasibility: every reference inside the stroke with a 5 % guard band.
+  const double lo = c.stroke.span_min + 0.05 * span, hi = c.stroke.span_max - 0.05 * span;
+  double mean_target = 0;
+  for (std::size_t i = 0; i < spec.references.size(); ++i) {
+    const auto& r = spec.references[i];
+    mean_target += 0.5 * (r.min + r.max) / static_cast<double>(spec.references.size());
+    if (r.min < lo || r.max > hi) {
+      const double mid = 0.5 * (r.min + r.max);
+      const double reach = std::max(0.0, std::min(hi - mid, mid - lo));
+      c.outcome = Commissioning::Outcome::infeasible;
+      c.infeasible = "reference " + std::to_string(i) + " (" + r.signal.label + ") spans " + detail::fmt(r.min) + " ... " +
+                     detail::fmt(r.max) + " " + c.rig.y_unit + ", beyond the reachable " + detail::fmt(lo) + " ... " +
+                     detail::fmt(hi) + " " + c.rig.y_unit + " (the stroke less 5 % each end): about its centre " +
+                     detail::fmt(mid) + " the amplitude can be at most " + detail::fmt(reach) + "; about the stroke's centre " +
+                     detail::fmt(0.5 * (lo + hi)) + " at most " + detail::fmt(0.5 * (hi - lo));
+      say("infeasible: " + c.infeasible);
+      c.rig_seconds = narrowed.seconds();
+      return c;
+    }
+    if (r.signal.fundamental_hz > 0 && fs / r.signal.fundamental_hz > static_cast<double>(DeployedController::max_period)) {
+      say("reference " + std::to_string(i) + ": its period " + detail::fmt(fs / r.signal.fundamental_hz) +
+          " samples exceeds the memory (" + std::to_string(DeployedController::max_period) + "): feedback only for it");
+    }
+  }
+  const double u_work = std::clamp(c.stroke.command_for(mean_target), c.u_lo, c.u_hi);
+  say("working point: command " + detail::fmt(u_work) + " " + c.rig.u_unit + " holds the references' mean " +
+      detail::fmt(mean_target) + " " + c.rig.y_unit);
+
+  // Identification: random binary about the working point at two levels.
+  const double room = std::min(u_work - c.u_lo, c.u_hi - u_work);
+  const double levels[] = {0.35 * room, 0.7 * room};
+  const double each = std::clamp(0.08 * budget_left(), 0.5, 2.0);
+  for (int i = 0; i < 2; ++i) {
+    const auto n = static_cast<std::size_t>(each * fs);
+    auto u = detail::random_binary(u_work, levels[i], n, 1, 17u + static_cast<unsigned>(i));
+    MAGCTL_TRY(s.ramp(c.rig.clip(s.rig().info().rest_command()), u_work, static_cast<std::int64_t>(0.02 * fs) + 1));
+    MAGCTL_TRY(s.hold(u_work, static_cast<std::int64_t>(0.05 * fs) + 1));
+    auto rec = run_open_loop(s, "excitation_" + std::to_string(i + 1), u);
+    if (!rec) return rec.error();
+    auto id = identify(rec->u, rec->y);
+    if (!id) return make_error(id.error().code, "commission: identification from ", rec->name.c_str(), ": ", id.error().what());
+    say(rec->name + ": level +-" + detail::fmt(levels[i]) + " " + c.rig.u_unit + ", FIR delay nk = " +
+        std::to_string(id->fir_delay) + "; " + id->choice + ", DC gain " + detail::fmt(id->model.dc_gain()));
+    c.excitation.push_back(std::move(*rec));
+    c.identifications.push_back(std::move(*id));
+  }
+  MAGCTL_TRY(s.ramp(u_work, c.rig.rest_command(), static_cast<std::int64_t>(0.02 * fs) + 1));
+  // The level whose command amplitude is nearest what the references need.
+  double need = 0;
+  for (const auto& r : spec.references) need = std::max(need, 0.5 * (r.max - r.min));
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < c.identifications.size(); ++i) {
+    const double g = std::abs(c.identifications[i].model.dc_gain());
+    const double d = std::abs(std::log(std::max(need / std::max(g, 1e-12), 1e-12) / levels[i]));
+    if (d < best) {
+      best = d;
+      c.chosen_level = i;
+    }
+  }
+  const LinearModel& model = c.identifications[c.chosen_level].model;
+  say("design model: " + c.excitation[c.chosen_level].name + " (its level is nearest the references' command amplitude)");
+
+  c.feedback = design_feedback(model);
+  say("feedback: " + c.feedback.note);
+  const int max_lead = max_lead_for(spec, fs);
+  c.memory = design_memory(model, c.feedback.kp, 0, max_lead);
+  if (c.memory.ok) c.memory.cutoff_hz = c.memory.cutoff * fs / (2 * std::numbers::pi);
+  say("memory: " + c.memory.note + (c.memory.ok ? " (Q cutoff " + detail::fmt(c.memory.cutoff_hz) + " Hz)" : ""));
+
+  DeployedParams& p = c.params;
+  p.sample_time = 1 / fs;
+  p.u_min = c.u_lo;
+  p.u_max = c.u_hi;
+  p.u_bias = u_work;
+  // The sensor's range: the stroke widened by its span each way (a reading beyond is a glitch).
+  p.y_min = c.stroke.span_min - span;
+  p.y_max = c.stroke.span_max + span;
+  p.memory = c.memory.ok;
+  p.kp = c.memory.ok ? c.feedback.kp : c.feedback.kp_alone;
+  p.ki = c.memory.ok ? 0 : c.feedback.ki_alone;
+  if (c.memory.ok) {
+    p.lead = c.memory.lead;
+    p.filter_taps = static_cast<int>(c.memory.filter.size());
+    for (std::size_t i = 0; i < c.memory.filter.size(); ++i) p.filter[i] = c.memory.filter[i];
+    for (std::size_t i = 0; i < c.memory.q.size(); ++i) p.q[i] = c.memory.q[i];
+    p.memory_limit = c.u_hi - c.u_lo;
+    p.guard_floor = 9 * c.noise.sigma * c.noise.sigma + 1e-12 * span * span;
+  }
+
+  // Verification on the rig: each reference for about 25 periods (1 … 3 s), within the budget.
+  for (std::size_t i = 0; i < spec.references.size(); ++i) {
+    auto ref = spec.references[i].signal;
+    const double f0 = ref.fundamental_hz;
+    double seconds = f0 > 0 ? std::clamp(25 / f0, 1.0, 3.0) : 1.0;
+    const double left = budget_left() / static_cast<double>(spec.references.size() - i);
+    seconds = std::min(seconds, std::max(0.2, left - 0.1));
+    DeployedParams vp = p;
+    const bool periodic = f0 > 0 && fs / f0 <= static_cast<double>(DeployedController::max_period);
+    if (vp.memory && periodic) vp.period = fs / f0;
+    else if (vp.memory) {
+      vp.memory = false;
+      vp.kp = c.feedback.kp_alone;
+      vp.ki = c.feedback.ki_alone;
+    }
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      auto ctl = DeployedController::make(vp);
+      if (!ctl) return make_error(ctl.error().code, "commission: the designed controller is refused: ", ctl.error().what());
+      auto holder = std::make_unique<DeployedController>(std::move(*ctl));
+      auto rec = run_closed_loop(s, "verify_" + std::to_string(i + 1), *holder, ref,
+                                 static_cast<std::int64_t>(std::llround(seconds * fs)));
+      if (!rec) return rec.error();
+      VerificationResult v;
+      v.label = ref.label;
+      v.metrics = run_metrics(*rec);
+      v.kr = vp.memory ? c.memory.gain : 0;
+      v.record = std::move(*rec);
+      say(v.record.name + " (" + v.label + ", " + detail::fmt(seconds) + " s): steady RMS " +
+          detail::fmt(v.metrics.steady.rms_percent) + " %, max " + detail::fmt(v.metrics.steady.max_percent) + " %" +
+          (v.metrics.guard_tripped ? ", guard tripped" : ""));
+      const bool bad = v.metrics.guard_tripped || !(v.metrics.steady.rms_percent <= 100);
+      c.verification.push_back(std::move(v));
+      if (!bad || !vp.memory || attempt == 1) break;
+      // Half the learning gain, for every reference from now on.
+      for (int t = 0; t < p.filter_taps; ++t) p.filter[static_cast<std::size_t>(t)] *= 0.5;
+      vp.filter = p.filter;
+      c.memory.gain *= 0.5;
+      say("verification: the memory did not settle; learning gain halved to " + detail::fmt(c.memory.gain));
+    }
+  }
+  c.rig_seconds = narrowed.seconds();
+  say("rig time used: " + detail::fmt(c.rig_seconds) + " s of " + detail::fmt(spec.experiment_budget_s) + " s");
+  return c;
+}
+
+}  // namespace magctl::commission
