@@ -3,6 +3,7 @@
 // offending byte (positions counted by hand from the literal inputs below).
 #include <catch2/catch.hpp>
 
+#include <chrono>
 #include <cstdio>
 #include <fstream>
 #include <random>
@@ -247,4 +248,67 @@ TEST_CASE("CSV: read_csv gives what parse_csv gives, lines crossing its 64 KiB b
   CHECK(from_file->columns[0][20000] == 3.0);
   CHECK(from_file->columns[1][123] == 123.0);
   CHECK(from_file->columns[0][123] == -0.123);
+}
+
+TEST_CASE("CSV: a line longer than 1 MiB is refused at its line, in memory and from a file", "[io][csv]") {
+  const std::string long_line(std::size_t(3) << 20, '1');  // 3 MiB of digits, one "number"
+  const std::string text = "u,y\n1,2\n" + long_line + ",2\n3,4\n";
+  const std::string e = error_of(text, "long.csv");
+  CHECK(starts_with(e, "long.csv:3:1: line longer than 1048576 bytes"));
+
+  const std::string path = "csv_test_long_line.csv";
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "u,y\n1,2\n" << long_line;  // and no line end at all
+  }
+  auto r = magctl::io::read_csv(path);
+  std::remove(path.c_str());
+  REQUIRE_FALSE(r.ok());
+  CHECK(r.error().code == ErrorCode::parse_error);
+  CHECK(starts_with(std::string(r.error().what()), path + ":3:1: line longer than 1048576 bytes"));
+}
+
+TEST_CASE("CSV: a header of more than 4096 columns is refused", "[io][csv]") {
+  std::string header;
+  for (int j = 0; j < 5000; ++j) header += (j ? ",c" : "c") + std::to_string(j);
+  const std::string e = error_of("# wide\n" + header + "\n", "wide.csv");
+  // Column 4097 starts after "c0,c1,...,c4095," : 4096 names and commas.
+  std::size_t col = 1;
+  for (int j = 0; j < 4096; ++j) col += std::to_string(j).size() + 2;
+  CHECK(starts_with(e, "wide.csv:2:" + std::to_string(col) + ": the header has more than 4096 columns"));
+}
+
+TEST_CASE("CSV: the limits are options; a 10^5-column header is checked in linear time", "[io][csv]") {
+  std::string header;
+  for (int j = 0; j < 100000; ++j) header += (j ? ",c" : "c") + std::to_string(j);
+  CsvOptions wide;
+  wide.max_columns = 200000;
+  wide.columns = {"c99999", "c0"};
+  const auto start = std::chrono::steady_clock::now();
+  auto r = parse_csv(header + "\n", "wide.csv", wide);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  REQUIRE(r.ok());
+  CHECK(r->header.size() == 100000);
+  CHECK(r->names == std::vector<std::string>{"c99999", "c0"});
+  CHECK(seconds < 2.0);  // a pairwise check of the names took 21 s
+
+  // A duplicate among them is still found, at its own column.
+  const std::string dup = header + ",c50000";
+  auto d = parse_csv(dup + "\n", "wide.csv", wide);
+  REQUIRE_FALSE(d.ok());
+  CHECK(starts_with(std::string(d.error().what()), "wide.csv:1:" + std::to_string(header.size() + 2) +
+                                                       ": duplicate column name 'c50000'"));
+
+  CsvOptions narrow;
+  narrow.max_line_bytes = 16;
+  CHECK(starts_with(std::string(parse_csv("u,y\n1,2\n12345678901234567\n", "n.csv", narrow).error().what()),
+                    "n.csv:3:1: line longer than 16 bytes"));
+}
+
+TEST_CASE("CSV: /dev/zero is refused at its first line, not read without end", "[io][csv]") {
+  std::ifstream probe("/dev/zero");
+  if (!probe) return;
+  auto r = magctl::io::read_csv("/dev/zero");
+  REQUIRE_FALSE(r.ok());
+  CHECK(starts_with(std::string(r.error().what()), "/dev/zero:1:1: line longer than 1048576 bytes"));
 }

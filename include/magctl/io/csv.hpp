@@ -23,13 +23,18 @@
 /// refused after parsing). Lines and columns count from 1; a column is the byte position in
 /// its line where the offending field (after leading blanks) starts.
 ///
+/// Limits (`CsvOptions`): a line longer than `max_line_bytes` (1 MiB) or a header of more than
+/// `max_columns` (4096) names is refused at its FILE:LINE:COLUMN, so input that is not CSV
+/// text (`/dev/zero`, a binary file) costs at most one line's buffer, not memory without end.
+///
 /// Selection (`CsvOptions::columns`): only the named columns are parsed and kept; the fields
 /// of the others are counted (every row must still have the header's field count) but neither
 /// parsed nor stored. An empty selection keeps every column.
 ///
-/// Cost: O(file size) time. Memory: the kept columns as `double` (8 bytes per row and kept
-/// column; `read_csv` reserves them from the file size, so they do not grow by doubling) plus
-/// one line buffer as long as the longest line — not the file. Row line numbers are not kept
+/// Cost: O(file size) time (the header's names are checked for duplicates through a hash set).
+/// Memory: the kept columns as `double` (8 bytes per row and kept column; `read_csv` reserves
+/// them from the file size, so they do not grow by doubling) plus one line buffer as long as
+/// the longest line, at most `max_line_bytes` — not the file. Row line numbers are not kept
 /// per row: the table keeps the first and last.
 
 #include <algorithm>
@@ -44,6 +49,7 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <unordered_map>
 #include <vector>
 
 #include "magctl/core/error.hpp"
@@ -55,6 +61,10 @@ struct CsvOptions {
   std::size_t max_rows = std::numeric_limits<std::size_t>::max();
   /// The columns to keep, by name, in the order wanted; empty: every column, in file order.
   std::vector<std::string> columns;
+  /// A longer line (without its line end) is an error: what bounds the reader's buffer.
+  std::size_t max_line_bytes = std::size_t(1) << 20;
+  /// A header with more names is an error.
+  std::size_t max_columns = 4096;
 };
 
 /// A parsed CSV file: the header and one std::vector<double> per kept column.
@@ -221,12 +231,22 @@ class CsvParser {
 
   [[nodiscard]] Status feed(std::string_view line) {
     ++line_no_;
+    if (line.size() > options_.max_line_bytes) return line_too_long(line_no_);
     if (line_no_ == 1 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);
     if (is_skipped(line)) return {};
     if (!have_header_) return header(line);
     if (!wants_more()) return {};
     return row(line);
   }
+
+  /// The error for line `line` (1-based) exceeding max_line_bytes.
+  [[nodiscard]] Error line_too_long(std::size_t line) const {
+    return make_error(ErrorCode::parse_error, location(table_.source, line, 1), "line longer than ",
+                      options_.max_line_bytes, " bytes (not CSV text?)");
+  }
+  /// The number the next line fed will have.
+  [[nodiscard]] std::size_t next_line() const noexcept { return line_no_ + 1; }
+  [[nodiscard]] std::size_t max_line_bytes() const noexcept { return options_.max_line_bytes; }
 
   [[nodiscard]] Result<CsvTable> finish() && {
     if (!have_header_)
@@ -239,6 +259,9 @@ class CsvParser {
  private:
   Status header(std::string_view line) {
     auto& names = table_.header;
+    // Name → index in the header, over views into `line` (alive for this call): one hash
+    // lookup per name instead of a scan of the names before it.
+    std::unordered_map<std::string_view, std::size_t> index;
     std::size_t start = 0;
     while (true) {
       const std::size_t comma = line.find(',', start);
@@ -252,7 +275,10 @@ class CsvParser {
       if (name.find('"') != std::string_view::npos)
         return make_error(ErrorCode::parse_error, location(table_.source, line_no_, f.column),
                           "stray '\"' in column name '", printable(f.text), "'");
-      if (std::find(names.begin(), names.end(), name) != names.end())
+      if (names.size() >= options_.max_columns)
+        return make_error(ErrorCode::parse_error, location(table_.source, line_no_, f.column),
+                          "the header has more than ", options_.max_columns, " columns");
+      if (!index.emplace(name, names.size()).second)
         return make_error(ErrorCode::parse_error, location(table_.source, line_no_, f.column),
                           "duplicate column name '", printable(name), "'");
       names.emplace_back(name);
@@ -268,9 +294,9 @@ class CsvParser {
       for (std::size_t j = 0; j < names.size(); ++j) slot_[j] = j;
     } else {
       for (const auto& want : options_.columns) {
-        const auto it = std::find(names.begin(), names.end(), want);
-        if (it == names.end()) return missing_column(table_.source, line_no_, names, want);
-        const auto j = static_cast<std::size_t>(it - names.begin());
+        const auto it = index.find(want);
+        if (it == index.end()) return missing_column(table_.source, line_no_, names, want);
+        const std::size_t j = it->second;
         if (slot_[j] != npos)
           return make_error(ErrorCode::invalid_argument, location(table_.source, line_no_, 1), "column '",
                             printable(want), "' selected twice");
@@ -375,6 +401,10 @@ class CsvParser {
     while (pos < block.size() && parser.wants_more()) {
       const std::size_t nl = block.find('\n', pos);
       if (nl == std::string_view::npos) {
+        // A line without its end yet: bounded, so that a file without line ends (/dev/zero)
+        // is refused after max_line_bytes, not buffered whole.
+        if (partial.size() + (block.size() - pos) > parser.max_line_bytes())
+          return parser.line_too_long(parser.next_line());
         partial.append(block.substr(pos));
         break;
       }
