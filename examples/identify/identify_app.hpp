@@ -52,6 +52,8 @@
 #include "magctl/io/csv.hpp"
 #include "magctl/io/model_json.hpp"
 
+#include "../common/output_file.hpp"
+
 namespace magctl::tools {
 
 using io::CsvOptions;
@@ -63,6 +65,10 @@ using io::printable;
 
 /// Exit statuses of magctl-identify.
 enum ExitStatus : int { exit_ok = 0, exit_failure = 1, exit_usage = 2 };
+
+/// --fs range: a sample every 32 years to a terahertz converter.
+inline constexpr double min_fs_hz = 1e-9;
+inline constexpr double max_fs_hz = 1e12;
 
 /// Largest orders the tool accepts (a `PolyModel` polynomial holds 24 coefficients); the dead
 /// time is bounded by ident::max_dead_time, as in every estimator.
@@ -104,11 +110,11 @@ inline constexpr std::string_view identify_usage =
     "                    fits over every order of the model, each from its least value)\n"
     "  --criterion C     with --select: aic (default), bic, or holdout (simulation fit on\n"
     "                    the last third of the record, models fitted on the first two)\n"
-    "  --fs HZ           sample rate (written as sample_time = 1/HZ seconds)\n"
+    "  --fs HZ           sample rate, 1e-9 to 1e12 (written as sample_time = 1/HZ seconds)\n"
     "  --progress        report the steps of the fit on stderr (default when it is a terminal)\n"
     "  --json            print one JSON object instead of the summary\n"
     "  --help            print this text\n"
-    "exit status: 0 success, 1 bad data or identification failure, 2 usage error\n";
+    "exit status: 0 success, 1 bad data, identification failure or stdout not written, 2 usage error\n";
 
 namespace detail {
 
@@ -232,6 +238,12 @@ constexpr ModelOrders orders_of(ident::ModelKind k) noexcept {
     } else if (flag == "--fs") {
       auto v = detail::parse_positive_flag(flag, value);
       if (!v.ok()) return v.error();
+      // 1/fs is printed and saved as the sample time: a rate whose period overflows (1e-320)
+      // or that no sampled record has is refused, not written as "inf s".
+      if (!(*v >= min_fs_hz && *v <= max_fs_hz))
+        return make_error(ErrorCode::invalid_argument, flag, " ", printable(value), ": must be between ",
+                          min_fs_hz, " and ", max_fs_hz, " Hz (sample time ", 1 / max_fs_hz, " to ", 1 / min_fs_hz,
+                          " s)");
       o.fs = *v;
     } else if (flag == "--criterion") {
       auto c = detail::parse_criterion(value);
@@ -833,8 +845,8 @@ inline CsvOptions csv_options(const IdentifyOptions& o, CsvOptions base = {}) {
 }
 
 template <class ReadTable>
-int run(std::span<const std::string_view> args, std::ostream& out, std::ostream& err, bool err_is_terminal,
-        ReadTable&& read_table) {
+int run_unchecked(std::span<const std::string_view> args, std::ostream& out, std::ostream& err, bool err_is_terminal,
+                  ReadTable&& read_table) {
   auto opts = parse_identify_args(args);
   if (!opts.ok()) {
     usage_error(err, opts.error().what());
@@ -853,6 +865,19 @@ int run(std::span<const std::string_view> args, std::ostream& out, std::ostream&
     return exit_failure;
   }
   return run_on_table(*opts, *table, out, err, progress);
+}
+
+/// As `run_unchecked`, then the results must have reached `out`: a full disk behind stdout
+/// is a failure (exit 1), not a silent success.
+template <class ReadTable>
+int run(std::span<const std::string_view> args, std::ostream& out, std::ostream& err, bool err_is_terminal,
+        ReadTable&& read_table) {
+  const int status = run_unchecked(args, out, err, err_is_terminal, std::forward<ReadTable>(read_table));
+  if (!flush_ok(out)) {
+    err << "magctl-identify: the results could not be written to stdout\n";
+    return status == exit_ok ? exit_failure : status;
+  }
+  return status;
 }
 
 }  // namespace detail

@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <fstream>
 #include <sstream>
+#include <streambuf>
 #include <string>
 #include <vector>
 
@@ -558,4 +559,46 @@ TEST_CASE("identify: only the two columns are parsed; the others may hold anythi
   const auto j = json_of(run_text({"--data", "wide.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--json"}, csv));
   CHECK(j["a"][1].get<double>() == Approx(-1.5).margin(1e-8));
   CHECK(j["samples"] == 300);
+}
+
+namespace {
+/// A stream buffer that refuses every byte (stdout on a full disk).
+struct FullBuffer : std::streambuf {
+  int_type overflow(int_type) override { return traits_type::eof(); }
+  std::streamsize xsputn(const char*, std::streamsize) override { return 0; }
+};
+}  // namespace
+
+TEST_CASE("identify: results that cannot be written exit 1, not 0", "[examples][identify]") {
+  const std::string csv = arx_data(200, 0.05);
+  FullBuffer full;
+  std::ostream out(&full);
+  std::ostringstream err;
+  for (const bool json : {true, false}) {
+    std::vector<std::string_view> args{"--data", "x.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2"};
+    if (json) args.push_back("--json");
+    INFO("json " << json);
+    CHECK(run_identify_on_text(args, csv, out, err) == 1);
+    CHECK(contains(err.str(), "stdout"));
+    out.clear();
+  }
+}
+
+TEST_CASE("identify: --fs whose sample time is not a sane number is a usage error", "[examples][identify]") {
+  const std::string csv = arx_data(100, 0.05);
+  for (const std::string_view fs : {"1e-320", "1e-300", "1e300", "1e-10", "2e12"}) {
+    INFO(fs);
+    const auto r = run_text({"--data", "x.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--fs", fs}, csv);
+    CHECK(r.status == 2);
+    CHECK(contains(r.err, "--fs"));
+    CHECK(r.out.empty());
+  }
+  for (const std::string_view fs : {"1e-9", "4000", "1e12"}) {
+    INFO(fs);
+    const auto r = run_text({"--data", "x.csv", "--model", "arx", "--na", "2", "--nb", "2", "--nk", "2", "--fs", fs, "--json"}, csv);
+    REQUIRE(r.status == 0);
+    const double t = nlohmann::json::parse(r.out).at("sample_time").get<double>();
+    CHECK(std::isfinite(t));
+    CHECK(t == 1.0 / std::stod(std::string(fs)));
+  }
 }

@@ -242,6 +242,32 @@ if(at LESS 0)
   fail("constant input: ${ERR}")
 endif()
 
+# A stdout that cannot be written (a full disk): exit 1 with a message, not a silent 0.
+execute_process(COMMAND ${IDENTIFY} --data ${good} --model fir --nb 2 --nk 0 --json
+  OUTPUT_FILE /dev/full RESULT_VARIABLE rc ERROR_VARIABLE err)
+if(NOT rc EQUAL 1)
+  fail("--json > /dev/full: exit ${rc}, expected 1 (${err})")
+endif()
+string(FIND "${err}" "stdout" at)
+if(at LESS 0)
+  fail("--json > /dev/full: no message: ${err}")
+endif()
+
+# A sample rate whose sample time is not a number to print: a usage error.
+run(2 --data ${good} --model fir --nb 2 --nk 0 --fs 1e-320)
+string(FIND "${ERR}" "--fs 1e-320" at)
+if(at LESS 0)
+  fail("--fs 1e-320: ${ERR}")
+endif()
+
+# Input that is not CSV text: a line longer than 1 MiB (/dev/zero has no line end) is refused
+# at FILE:LINE, memory bounded by the limit.
+run(1 --data /dev/zero --model fir --nb 2 --nk 0)
+string(FIND "${ERR}" "/dev/zero:1:1: line longer than" at)
+if(at LESS 0)
+  fail("--data /dev/zero: ${ERR}")
+endif()
+
 if(failures GREATER 0)
   message(FATAL_ERROR "${failures} check(s) failed")
 endif()
