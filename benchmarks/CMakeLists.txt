@@ -1,6 +1,10 @@
 find_package(benchmark REQUIRED)
 # benchmarks/<name>_bench.cpp → bench_<name>; build with the "bench" preset (-O3 -DNDEBUG).
 file(GLOB magctl_bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+# bench_rig drives examples/rig's test rigs through pipes: only with magctl::io and the examples.
+if(NOT (TARGET magctl::io AND TARGET magctl-rig-misbehaving))
+  list(FILTER magctl_bench_sources EXCLUDE REGEX "/rig_bench\\.cpp$")
+endif()
 foreach(src IN LISTS magctl_bench_sources)
   get_filename_component(name ${src} NAME_WE)
   string(REGEX REPLACE "_bench$" "" name ${name})
@@ -10,3 +14,9 @@ foreach(src IN LISTS magctl_bench_sources)
     target_link_libraries(bench_${name} PRIVATE magctl::nlopt)
   endif()
 endforeach()
+if(TARGET bench_rig)
+  target_link_libraries(bench_rig PRIVATE magctl::io)
+  target_compile_definitions(bench_rig PRIVATE
+    MAGCTL_RIG_MISBEHAVING="$<TARGET_FILE:magctl-rig-misbehaving>" MAGCTL_RIG_BOUC_WEN="$<TARGET_FILE:magctl-rig-bouc-wen>")
+  add_dependencies(bench_rig magctl-rig-misbehaving magctl-rig-bouc-wen)
+endif()
