@@ -14,8 +14,6 @@
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <iterator>
 #include <string>
 #include <thread>
 #include <vector>
@@ -361,22 +359,21 @@ TEST_CASE("exec rig: the destructor ends a rig that ignores EOF within exit_time
 }
 
 TEST_CASE("exec rig: the rig's stderr passes through to the tool's") {
-  char path[] = "/tmp/magctl-rig-stderr-XXXXXX";
-  const int file = mkstemp(path);
-  REQUIRE(file >= 0);
+  std::FILE* file = std::tmpfile();
+  REQUIRE(file != nullptr);
   std::fflush(stderr);
   const int saved = dup(2);
-  dup2(file, 2);
+  dup2(fileno(file), 2);
   {
     auto rig = ExecRig::start(misbehaving + " --stderr-text 'the rig speaks on fd 2'");
     if (rig.ok()) (void)(*rig)->apply(0.0);
   }
   dup2(saved, 2);
   close(saved);
-  close(file);
-  std::ifstream in(path);
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  std::remove(path);
+  std::string text(256, '\0');
+  std::rewind(file);
+  text.resize(std::fread(text.data(), 1, text.size(), file));
+  std::fclose(file);
   CHECK(contains(text, "the rig speaks on fd 2\n"));
 }
 
