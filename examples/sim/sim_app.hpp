@@ -3,12 +3,15 @@
 /// magctl-sim as functions, so the program (main.cpp) and its tests run the same code:
 ///
 ///     int run_sim(args, out, err)                       // the command line
-///     Result<SimResult> simulate(const Scenario&)       // one closed-loop run, in memory
+///     Result<SimResult> simulate(const Scenario&, SimRecording)  // one closed-loop run, in memory
 ///
 /// A `Scenario` (scenario.hpp, docs/scenarios.md) is turned into a plant, a reference and a
-/// controller, run by `sim::run_closed_loop`, and measured by `sim::tracking_metrics` over each
-/// metric window. Exit statuses: 0 success, 1 the loop diverged (the metrics up to there are
-/// printed), 2 usage error or a scenario that is refused (the message names the JSON pointer).
+/// controller, run by `sim::run_closed_loop`, and measured while it runs by one
+/// `sim::MetricAccumulator` per metric window (`tracking_metrics`' figures, in O(1) memory;
+/// every sample is kept only for --trace, `SimRecording`). Exit statuses: 0 success, 1 the loop
+/// diverged (the metrics up to there are printed), 2 usage error, a scenario that is refused
+/// (the message names the JSON pointer) or an output (a file, stdout) that could not be
+/// written. Outputs follow examples/common/output_file.hpp (docs/tools.md, "Output files").
 ///
 /// Compile time: the plant and the reference are type-erased here (one small virtual `step`
 /// each — fine in a tool, never in include/), so `run_closed_loop` is instantiated once per
@@ -1152,7 +1155,7 @@ inline constexpr std::string_view sim_usage =
     "  --plot FILE      draw reference vs true displacement and the error (PNG, needs gnuplot)\n"
     "  --json           print the metrics as one JSON object instead of the table\n"
     "  --progress       report the steps on stderr\n"
-    "exit status: 0 success, 1 the loop diverged, 2 usage error or refused scenario\n";
+    "exit status: 0 success, 1 the loop diverged, 2 usage error, refused scenario or an output not written\n";
 
 [[nodiscard]] inline Result<SimOptions> parse_sim_args(std::span<const std::string_view> args) {
   SimOptions o;
