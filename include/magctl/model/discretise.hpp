@@ -96,7 +96,7 @@ template <class W, int K>
 /// (exact norms here: K is small), s = ⌈log₂(η/θ₁₃)⌉ ≥ 0, plus ℓ = ⌈log₂(α/u)/26⌉ ≥ 0 with
 /// α = |c₂₇| ‖|X/2^s|²⁷‖₁ / ‖X/2^s‖₁, the leading term of the backward error. For a
 /// non-normal X (‖X^k‖^{1/k} ≪ ‖X‖) this takes far fewer squarings than ‖X‖₁/θ₁₃ would —
-/// each one doubles the rounding error: [−1 1e8; 0 −2] needs 7 instead of 25.
+/// each one doubles the rounding error: the ZOH block of [−1 1e8; 0 −2] needs 2 instead of 25.
 template <class W, int K>
 [[nodiscard]] Mat<W, K, K> expm_pade13(const Mat<W, K, K>& x) noexcept {
   constexpr W b[14] = {64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353796428800.0,
