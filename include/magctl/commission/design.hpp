@@ -273,7 +273,7 @@ inline std::int64_t fill_gaps(std::vector<double>& y) {
 /// A model response with the loop's perturbation: gain g, δ more samples of delay.
 struct Perturbation {
   double gain = 1;
-  int extra_delay = 0;
+  double extra_delay = 0;  ///< samples; a fraction is a pure phase lag e^{−jωδ} (frequency checks only)
 };
 
 [[nodiscard]] inline std::vector<Perturbation> robust_set() {
@@ -293,7 +293,7 @@ struct Perturbation {
     // A (1 − z⁻¹) + g z^{−nk−δ} B (kp (1 − z⁻¹) + ki z⁻¹)   (ki = 0: A + g z^{−nk−δ} B kp)
     std::vector<double> ctrl = ki > 0 ? std::vector<double>{kp, ki - kp} : std::vector<double>{kp};
     std::vector<double> left = ki > 0 ? detail::poly_mul(m.a, {1.0, -1.0}) : m.a;
-    std::vector<double> delayed(static_cast<std::size_t>(m.nk + p.extra_delay), 0.0);
+    std::vector<double> delayed(static_cast<std::size_t>(m.nk + static_cast<int>(p.extra_delay)), 0.0);
     for (double c : m.b) delayed.push_back(p.gain * c);
     const auto ch = detail::poly_add(left, detail::poly_mul(delayed, ctrl));
     if (!detail::poly_stable(ch)) return false;
@@ -400,12 +400,18 @@ struct MemoryDesign {
 
 /// The memory: widest cutoff of the ladder, then the largest kr, passing the robust small-gain
 /// check with `margin`; `max_lead` from the shortest period it must serve (⌊N⌋ − H − 1).
-[[nodiscard]] inline MemoryDesign design_memory(const LinearModel& m, double kp, double ki, int max_lead, int taps = 32,
+/// `others`: models identified from other records of the same rig (another excitation level):
+/// the check holds for each of them too, at delay +0 and +1 — the measured model uncertainty.
+[[nodiscard]] inline MemoryDesign design_memory(const LinearModel& m, double kp, double ki, int max_lead,
+                                                const std::vector<LinearModel>& others = {}, int taps = 32,
                                                 int q_half = 16, double margin = 0.03) {
   MemoryDesign best;
   const double ladder[] = {0.5, 0.4, 0.32, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
   const double gains[] = {0.8, 0.6, 0.45, 0.33, 0.25};
-  const auto set = robust_set();
+  // The memory's set adds 1.5 samples of delay at nominal gain: one for the loop's, half a sample
+  // for the phase the model misses near the cutoff (a resonance the ARX fit flattens).
+  auto set = robust_set();
+  set.push_back({1, 1.5});
   max_lead = std::clamp(max_lead, 0, 64);
   for (const double frac : ladder) {
     const double wc = frac * std::numbers::pi;
@@ -451,6 +457,8 @@ struct MemoryDesign {
       for (auto& c : l) c *= kr;
       double worst = 0;
       for (const auto& p : set) worst = std::max(worst, small_gain(m, kp, ki, p, l, best_m, q));
+      for (const auto& o : others)
+        for (double d : {0.0, 1.0}) worst = std::max(worst, small_gain(o, kp, ki, Perturbation{1, d}, l, best_m, q));
       if (worst <= 1 - margin) {
         best.ok = true;
         best.cutoff = wc;
@@ -461,7 +469,8 @@ struct MemoryDesign {
         best.worst = worst;
         best.nominal = small_gain(m, kp, ki, Perturbation{}, l, best_m, q);
         best.note = "cutoff " + std::to_string(frac) + " pi, kr = " + std::to_string(kr) + ", lead " + std::to_string(best_m) +
-                    ": max |Q(1 - z^m L P)| = " + std::to_string(worst) + " over gain 0.8/1/1.2 and delay +0/+1";
+                    ": max |Q(1 - z^m L P)| = " + std::to_string(worst) + " over gain 0.8/1/1.2 and delay +0/+1" +
+                    (others.empty() ? std::string() : " and the other level's model");
         return best;
       }
     }

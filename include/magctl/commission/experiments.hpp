@@ -166,6 +166,7 @@ struct Stroke {
   Record record;
   double span_min = 0, span_max = 0, centre = 0;
   double loop_width = 0;            ///< largest gap between the branches at one command
+  double u_low = 0, u_high = 0;     ///< the usable command range (where the output did not fold back)
   std::vector<double> grid_u, grid_y;  ///< the branches' mean y over a command grid (ascending u)
 
   /// The command whose branch-mean output is y (clamped to the grid's ends).
@@ -195,41 +196,91 @@ struct Stroke {
   }
 };
 
-[[nodiscard]] inline Result<Stroke> measure_stroke(Session& s, double seconds = 2.0, int grid = 41) {
+/// Sweeps rest → u_max → u_min → rest at the rate `seconds` allows, and stops a leg where the
+/// output folds back (it retreats from the extreme it reached in the leg's direction by more
+/// than max(6σ, 3 % of its travel): a magnetostrictive rod whose field crosses zero, a stop);
+/// the usable command range is then [u_low, u_high], the commands at the extremes.
+[[nodiscard]] inline Result<Stroke> measure_stroke(Session& s, double seconds = 2.0, double sigma = 0, int grid = 41) {
   const RigInfo& info = s.info();
   const double fs = info.sample_rate_hz, rest = info.rest_command();
-  const auto quarter = static_cast<std::int64_t>(std::ceil(seconds * fs / 4));
-  std::vector<double> u;
-  u.reserve(static_cast<std::size_t>(4 * quarter));
-  const auto seg = [&](double a, double b, std::int64_t n) {
-    for (std::int64_t k = 1; k <= n; ++k) u.push_back(a + (b - a) * static_cast<double>(k) / static_cast<double>(n));
-  };
-  // Each leg's length in proportion to its travel, a quarter of the time per half range.
   const double half = 0.5 * (info.u_max - info.u_min);
-  const auto leg = [&](double a, double b) {
-    return std::max<std::int64_t>(8, static_cast<std::int64_t>(std::llround(static_cast<double>(quarter) * std::abs(b - a) / half)));
-  };
-  seg(rest, info.u_max, leg(rest, info.u_max));
-  const std::size_t down_from = u.size();
-  seg(info.u_max, info.u_min, leg(info.u_max, info.u_min));
-  const std::size_t up_from = u.size();
-  seg(info.u_min, rest, leg(info.u_min, rest));
-  auto rec = run_open_loop(s, "stroke", u);
-  if (!rec) return rec.error();
+  const double rate = half / std::max(seconds * fs / 4, 8.0);  // command change per sample
+  Record rec;
+  rec.name = "stroke";
+  rec.sample_rate_hz = fs;
+  const std::int64_t start = s.rig().samples();
+  if (std::isnan(s.last())) {
+    auto y0 = s.apply(rest);
+    if (!y0) return y0.error();
+  }
+  std::vector<double> yn;  // yn[i]: the measurement u[i] produced
   Stroke st;
-  // y(k + 1) answers u(k): pair each command with the next row's measurement (the delay of a
-  // quasi-static sweep is negligible beside its duration, but this keeps the branches honest).
-  std::vector<double> yn(rec->y.begin() + 1, rec->y.end());
-  yn.push_back(s.last());
-  const SeriesStats all = series_stats(yn);
+  st.u_low = info.u_min;
+  st.u_high = info.u_max;
+  // One leg from `from` toward `to`; fold detection only beyond `check_from` (commands already
+  // visited are re-traced, where the hysteresis may run either way). Returns where it ended.
+  const auto leg = [&](double from, double to, double check_from, double& limit) -> Result<double> {
+    const auto n = std::max<std::int64_t>(8, static_cast<std::int64_t>(std::ceil(std::abs(to - from) / rate)));
+    double ext_hi = -std::numeric_limits<double>::infinity(), ext_lo = -ext_hi, u_at_hi = from, u_at_lo = from;
+    double y_ref = std::numeric_limits<double>::quiet_NaN();
+    // The fold is judged on a running mean of w samples (1 % of the leg): converter steps and
+    // noise do not fold.
+    const auto w = static_cast<std::size_t>(std::max<std::int64_t>(16, n / 100));
+    std::vector<double> window;
+    double sum = 0;
+    for (std::int64_t k = 1; k <= n; ++k) {
+      const double u = from + (to - from) * static_cast<double>(k) / static_cast<double>(n);
+      rec.u.push_back(u);
+      rec.y.push_back(s.last());
+      auto y = s.apply(u);
+      if (!y) return y.error();
+      yn.push_back(*y);
+      const bool beyond = to > from ? u > check_from : u < check_from;
+      if (!beyond || !std::isfinite(*y)) continue;
+      window.push_back(*y);
+      sum += *y;
+      if (window.size() > w) {
+        sum -= window[window.size() - w - 1];
+      }
+      if (window.size() < w) continue;
+      const double ym = sum / static_cast<double>(w);
+      if (std::isnan(y_ref)) y_ref = ym;
+      if (ym > ext_hi) { ext_hi = ym; u_at_hi = u; }
+      if (ym < ext_lo) { ext_lo = ym; u_at_lo = u; }
+      const double travel = std::max(ext_hi - y_ref, y_ref - ext_lo);
+      const double tol = std::max(6 * sigma, 0.05 * travel);
+      if (travel < 20 * std::max(sigma, 1e-12)) continue;
+      const bool rising = ext_hi - y_ref >= y_ref - ext_lo;
+      if (rising && ym < ext_hi - tol) { limit = u_at_hi; return u; }
+      if (!rising && ym > ext_lo + tol) { limit = u_at_lo; return u; }
+    }
+    return to;
+  };
+  auto top = leg(rest, info.u_max, rest, st.u_high);
+  if (!top) return top.error();
+  const std::size_t down_from = rec.u.size();
+  auto bottom = leg(*top, info.u_min, rest, st.u_low);
+  if (!bottom) return bottom.error();
+  const std::size_t up_from = rec.u.size();
+  double unused = 0;
+  auto back = leg(*bottom, rest, -std::numeric_limits<double>::infinity() * (rest > *bottom ? -1 : 1), unused);
+  if (!back) return back.error();
+  const std::vector<double>& u = rec.u;
+  SeriesStats all;
+  {
+    std::vector<double> inside;
+    for (std::size_t i = 0; i < u.size(); ++i)
+      if (u[i] >= st.u_low && u[i] <= st.u_high) inside.push_back(yn[i]);
+    all = series_stats(inside);
+  }
   if (all.count < 16) return make_error(ErrorCode::insufficient_data, "stroke: the sensor failed on ", all.failed, " samples");
   st.span_min = all.min;
   st.span_max = all.max;
   st.centre = 0.5 * (all.min + all.max);
-  // Branch means on a command grid: descending leg (u_max → u_min), ascending (u_min → rest).
+  // Branch means on a command grid over the usable range: descending leg and ascending legs.
   st.grid_u.resize(static_cast<std::size_t>(grid));
   st.grid_y.assign(static_cast<std::size_t>(grid), std::numeric_limits<double>::quiet_NaN());
-  std::vector<double> down(static_cast<std::size_t>(grid), std::numeric_limits<double>::quiet_NaN()), up = down;
+  const double step = (st.u_high - st.u_low) / (grid - 1);
   const auto nearest_on = [&](std::size_t from, std::size_t to, double uq) {
     double best = std::numeric_limits<double>::quiet_NaN(), d = std::numeric_limits<double>::infinity();
     for (std::size_t i = from; i < to; ++i)
@@ -237,16 +288,14 @@ struct Stroke {
         d = std::abs(u[i] - uq);
         best = yn[i];
       }
-    return d <= 2 * half / grid ? best : std::numeric_limits<double>::quiet_NaN();
+    return d <= step ? best : std::numeric_limits<double>::quiet_NaN();
   };
   for (int g = 0; g < grid; ++g) {
-    const double uq = info.u_min + (info.u_max - info.u_min) * g / (grid - 1);
+    const double uq = st.u_low + step * g;
     st.grid_u[static_cast<std::size_t>(g)] = uq;
     const double a = nearest_on(down_from, up_from, uq), b = nearest_on(up_from, u.size(), uq);
     const double c = nearest_on(0, down_from, uq);
     const double rise = std::isfinite(b) ? b : c;
-    down[static_cast<std::size_t>(g)] = a;
-    up[static_cast<std::size_t>(g)] = rise;
     if (std::isfinite(a) && std::isfinite(rise)) {
       st.grid_y[static_cast<std::size_t>(g)] = 0.5 * (a + rise);
       st.loop_width = std::max(st.loop_width, std::abs(a - rise));
@@ -254,7 +303,6 @@ struct Stroke {
       st.grid_y[static_cast<std::size_t>(g)] = std::isfinite(a) ? a : rise;
     }
   }
-  // Fill holes by the nearest known value (a failed sensor sample or an unvisited command).
   for (std::size_t g = 0; g < st.grid_y.size(); ++g)
     if (!std::isfinite(st.grid_y[g])) {
       for (std::size_t d = 1; d < st.grid_y.size(); ++d) {
@@ -262,7 +310,8 @@ struct Stroke {
         if (g + d < st.grid_y.size() && std::isfinite(st.grid_y[g + d])) { st.grid_y[g] = st.grid_y[g + d]; break; }
       }
     }
-  st.record = std::move(*rec);
+  rec.rig_seconds = static_cast<double>(s.rig().samples() - start) / fs;
+  st.record = std::move(rec);
   return st;
 }
 

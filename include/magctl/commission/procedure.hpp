@@ -90,17 +90,9 @@ inline std::string fmt(double v, int digits = 4) {
 
 }  // namespace detail
 
-/// The longest period a memory of `DeployedController` serves and the shortest it must, for the
-/// references: N = fs / f0.
-[[nodiscard]] inline int max_lead_for(const Spec& spec, double fs) {
-  int lead = 64;
-  for (const auto& r : spec.references)
-    if (r.signal.fundamental_hz > 0) {
-      const int n0 = static_cast<int>(std::floor(fs / r.signal.fundamental_hz));
-      lead = std::min(lead, n0 - static_cast<int>(DeployedController::q_half) - 1);
-    }
-  return lead;
-}
+/// The largest lead the memory design may choose.
+/// (The memory runs over whole multiples of a short period: `learning_period`.)
+[[nodiscard]] inline int max_lead_for(const Spec& /*spec*/, double /*fs*/) { return 48; }
 
 /// Runs the whole procedure. An Error: the rig failed (or the data could not be used); an
 /// `infeasible` outcome: the references lie beyond what the rig reaches (the message says what).
@@ -138,9 +130,20 @@ inline std::string fmt(double v, int digits = 4) {
   say("noise floor: rest at " + detail::fmt(c.noise.rest_y) + " " + c.rig.y_unit + ", sigma " + detail::fmt(c.noise.sigma) +
       " " + c.rig.y_unit + " (" + std::to_string(c.noise.failed) + " failed samples)");
 
-  auto st = measure_stroke(s, std::min(2.0, std::max(0.5, 0.05 * spec.experiment_budget_s)));
+  auto st = measure_stroke(s, std::min(2.0, std::max(0.5, 0.05 * spec.experiment_budget_s)), c.noise.sigma);
   if (!st) return st.error();
   c.stroke = std::move(*st);
+  if (c.stroke.u_low > c.u_lo || c.stroke.u_high < c.u_hi) {
+    // Keep 5 % of the folded range's width away from the fold.
+    const double w = c.stroke.u_high - c.stroke.u_low;
+    if (c.stroke.u_low > c.u_lo) c.u_lo = c.stroke.u_low + 0.05 * w;
+    if (c.stroke.u_high < c.u_hi) c.u_hi = c.stroke.u_high - 0.05 * w;
+    narrowed.info_.u_min = c.u_lo;
+    narrowed.info_.u_max = c.u_hi;
+    say("stroke: the output folds back beyond commands " + detail::fmt(c.stroke.u_low) + " ... " +
+        detail::fmt(c.stroke.u_high) + " " + c.rig.u_unit + ": commands limited to " + detail::fmt(c.u_lo) + " ... " +
+        detail::fmt(c.u_hi));
+  }
   const double span = c.stroke.span_max - c.stroke.span_min;
   say("stroke: " + detail::fmt(c.stroke.span_min) + " ... " + detail::fmt(c.stroke.span_max) + " " + c.rig.y_unit +
       " over commands " + detail::fmt(c.u_lo) + " ... " + detail::fmt(c.u_hi) + " " + c.rig.u_unit + " (centre " +
@@ -168,7 +171,7 @@ inline std::string fmt(double v, int digits = 4) {
       c.rig_seconds = narrowed.seconds();
       return c;
     }
-    if (r.signal.fundamental_hz > 0 && fs / r.signal.fundamental_hz > static_cast<double>(DeployedController::max_period)) {
+    if (r.signal.fundamental_hz > 0 && fs / r.signal.fundamental_hz > static_cast<double>(DeployedController::max_period) / 2) {
       say("reference " + std::to_string(i) + ": its period " + detail::fmt(fs / r.signal.fundamental_hz) +
           " samples exceeds the memory (" + std::to_string(DeployedController::max_period) + "): feedback only for it");
     }
@@ -196,25 +199,25 @@ inline std::string fmt(double v, int digits = 4) {
     c.identifications.push_back(std::move(*id));
   }
   MAGCTL_TRY(s.ramp(u_work, c.rig.rest_command(), static_cast<std::int64_t>(0.02 * fs) + 1));
-  // The level whose command amplitude is nearest what the references need.
-  double need = 0;
-  for (const auto& r : spec.references) need = std::max(need, 0.5 * (r.max - r.min));
-  double best = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < c.identifications.size(); ++i) {
-    const double g = std::abs(c.identifications[i].model.dc_gain());
-    const double d = std::abs(std::log(std::max(need / std::max(g, 1e-12), 1e-12) / levels[i]));
-    if (d < best) {
-      best = d;
+  // The level whose model predicts its validation data best; the other's model bounds the
+  // design's uncertainty (the memory's check holds on it too).
+  double best = -std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < c.identifications.size(); ++i)
+    if (c.identifications[i].model.fit_percent > best) {
+      best = c.identifications[i].model.fit_percent;
       c.chosen_level = i;
     }
-  }
   const LinearModel& model = c.identifications[c.chosen_level].model;
-  say("design model: " + c.excitation[c.chosen_level].name + " (its level is nearest the references' command amplitude)");
+  std::vector<LinearModel> others;
+  for (std::size_t i = 0; i < c.identifications.size(); ++i)
+    if (i != c.chosen_level) others.push_back(c.identifications[i].model);
+  say("design model: " + c.excitation[c.chosen_level].name + " (the best validation fit, " + detail::fmt(best) +
+      " %); the other level's model is a member of the robust set");
 
   c.feedback = design_feedback(model);
   say("feedback: " + c.feedback.note);
   const int max_lead = max_lead_for(spec, fs);
-  c.memory = design_memory(model, c.feedback.kp, 0, max_lead);
+  c.memory = design_memory(model, c.feedback.kp, 0, max_lead, others);
   if (c.memory.ok) c.memory.cutoff_hz = c.memory.cutoff * fs / (2 * std::numbers::pi);
   say("memory: " + c.memory.note + (c.memory.ok ? " (Q cutoff " + detail::fmt(c.memory.cutoff_hz) + " Hz)" : ""));
 
@@ -246,8 +249,11 @@ inline std::string fmt(double v, int digits = 4) {
     const double left = budget_left() / static_cast<double>(spec.references.size() - i);
     seconds = std::min(seconds, std::max(0.2, left - 0.1));
     DeployedParams vp = p;
-    const bool periodic = f0 > 0 && fs / f0 <= static_cast<double>(DeployedController::max_period);
-    if (vp.memory && periodic) vp.period = fs / f0;
+    const double np = f0 > 0 ? learning_period(fs / f0, vp.lead, static_cast<int>(DeployedController::q_half),
+                                               static_cast<double>(DeployedController::max_period))
+                             : 0;
+    const bool periodic = np > 0;
+    if (vp.memory && periodic) vp.period = np;
     else if (vp.memory) {
       vp.memory = false;
       vp.kp = c.feedback.kp_alone;

@@ -69,6 +69,18 @@
 
 namespace magctl {
 
+/// The memory's period for a reference of period `n` samples (fs / f0): the smallest whole
+/// multiple k n with ⌊k n⌋ − H − 1 ≥ `lead` and k n ≥ 2H + 2 (a memory of k periods learns a
+/// signal of one period as well, k times slower); 0 if none fits in `max_period`.
+[[nodiscard]] inline double learning_period(double n, int lead, int q_half, double max_period) noexcept {
+  if (!std::isfinite(n) || !(n > 0)) return 0;
+  for (int k = 1; k * n <= max_period; ++k) {
+    const double p = k * n;
+    if (p >= 2.0 * q_half + 2 && std::floor(p) - q_half - 1 >= lead) return p;
+  }
+  return 0;
+}
+
 template <Scalar S, std::size_t MaxFilter = 32, std::size_t QHalf = 8>
 struct LearningControllerParams {
   S sample_time = 0;

@@ -182,10 +182,9 @@ template <std::size_t MaxPeriod, std::size_t MaxFilter, std::size_t QHalf>
   p.u_bias = f.u_bias;
   p.y_min = f.y_min;
   p.y_max = f.y_max;
-  const double n = f0 > 0 ? f.sample_rate_hz / f0 : 0;
-  const bool fits = f.memory && f0 > 0 && n <= static_cast<double>(MaxPeriod) &&
-                    std::floor(n) - static_cast<double>(QHalf) - 1 >= f.lead && f.filter.size() <= MaxFilter &&
-                    f.q.size() == QHalf + 1;
+  const double n = f0 > 0 ? learning_period(f.sample_rate_hz / f0, f.lead, static_cast<int>(QHalf), static_cast<double>(MaxPeriod))
+                           : 0;
+  const bool fits = f.memory && n > 0 && f.filter.size() <= MaxFilter && f.q.size() == QHalf + 1;
   p.memory = fits;
   p.kp = fits ? f.kp : f.kp_alone;
   p.ki = fits ? f.ki : f.ki_alone;
