@@ -6,9 +6,11 @@
 // complex arithmetic; for 2 states, the gain by coefficient matching (the thesis's own method,
 // solved here by Cramer's rule); the thesis's printed numbers and docs/thesis.md, correction 4.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <complex>
+#include <numbers>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -598,4 +600,95 @@ TEMPLATE_TEST_CASE("A capacity model (up_to<Max>) gets the fixed-size model's ga
     for (int i = 0; i < 3; ++i) CHECK(double(lc(i)) == Approx(double(lf(i))).epsilon(std::is_same_v<S, float> ? 1e-4 : 1e-11));
   }
   CHECK(place_observer_poles(cap, {0.1, 0.2}).error().code == ErrorCode::size_mismatch);
+}
+
+namespace {
+
+// The companion (last-row) realisation of the plant with poles `plant`, measured by C = e₁ᵀ: its
+// observability matrix is the identity (κ = 1, accepted by the conditioning rule at any order),
+// yet Ackermann's φ(A) loses digits with every power of A. Order n ≤ 12, as a capacity model.
+template <class S>
+DiscreteStateSpace<S, up_to<12>> companion_plant(const std::vector<cd>& plant) {
+  const int n = static_cast<int>(plant.size());
+  const auto c = poly_from_roots(plant);  // [1, c1, …, cn] of ∏(z − pᵢ)
+  Mat<S, up_to<12>, up_to<12>> A = Mat<S, up_to<12>, up_to<12>>::Zero(n, n);
+  for (int i = 0; i + 1 < n; ++i) A(i, i + 1) = S(1);
+  for (int j = 0; j < n; ++j) A(n - 1, j) = S(-c[static_cast<std::size_t>(n - j)]);
+  Mat<S, up_to<12>, 1> B = Mat<S, up_to<12>, 1>::Zero(n, 1);
+  B(n - 1) = S(1);
+  Mat<S, 1, up_to<12>> C = Mat<S, 1, up_to<12>>::Zero(1, n);
+  C(0) = S(1);
+  return DiscreteStateSpace<S, up_to<12>>::make(A, B, C, Mat<S, 1, 1>::Zero(), S(1)).value();
+}
+
+// The largest distance from a requested pole to its eigenvalue of A − L C (Eigen's EigenSolver,
+// in double, each eigenvalue matched once).
+template <class S>
+double worst_miss(const DiscreteStateSpace<S, up_to<12>>& sys, const Vec<S, up_to<12>>& L, const std::vector<cd>& want) {
+  const Eigen::MatrixXd F = sys.A().template cast<double>() - L.template cast<double>() * sys.C().template cast<double>();
+  Eigen::EigenSolver<Eigen::MatrixXd> es(F, false);
+  std::vector<bool> used(want.size(), false);
+  double worst = 0;
+  for (const cd& w : want) {
+    std::size_t best = 0;
+    double dist = 1e300;
+    for (std::size_t j = 0; j < want.size(); ++j)
+      if (!used[j] && std::abs(es.eigenvalues()[static_cast<Eigen::Index>(j)] - w) < dist) {
+        dist = std::abs(es.eigenvalues()[static_cast<Eigen::Index>(j)] - w);
+        best = j;
+      }
+    used[best] = true;
+    worst = std::max(worst, dist);
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("Placed poles are checked: within the stated tolerance, or an Error naming the miss",
+                   "[observe][pole_placement][numerics]", float, double) {
+  using S = TestType;
+  const double tolerance = std::cbrt(double(std::numeric_limits<S>::epsilon()));  // ε^(1/3) of S
+  SECTION("real plant poles 0.90 … 0.99, observer poles 0.30 … 0.85, n = 6 … 12") {
+    // Ackermann's gain (the previous implementation, measured with this oracle) left the poles
+    // 6.7e-10, 7.7e-7, 0.023, 0.17 away in double and 0.097, 0.23, 0.93, 1.26 in float, silently.
+    for (const int n : {6, 8, 10, 12}) {
+      std::vector<cd> plant, want;
+      for (int k = 0; k < n; ++k) {
+        plant.emplace_back(0.90 + 0.09 * k / (n - 1), 0.0);
+        want.emplace_back(0.3 + 0.55 * k / (n - 1), 0.0);
+      }
+      const auto sys = companion_plant<S>(plant);
+      auto L = place_observer_poles(sys, cast_poles<S>(want));
+      INFO("n = " << n << ": " << (L.ok() ? std::string("placed") : std::string(L.error().what())));
+      if (L.ok()) {
+        CHECK(worst_miss(sys, *L, want) <= tolerance);
+      } else {
+        CHECK(L.error().code == ErrorCode::rank_deficient);
+        CHECK(test::mentions(L.error(), "wanted"));
+        CHECK(test::mentions(L.error(), "achieved"));
+        CHECK(test::mentions(L.error(), "tolerance"));
+      }
+      // The well-conditioned ends are placed in double (n = 6: 4.6e-10, n = 8: 3.5e-7 by this
+      // oracle); float's rounding of L alone moves a pole by 0.01 at n = 6.
+      if (std::is_same_v<S, double> && n <= 8) CHECK(L.ok());
+      if (std::is_same_v<S, float> || n >= 10) CHECK_FALSE(L.ok());
+    }
+  }
+  SECTION("complex plant and observer poles, n = 12") {
+    // Plant 0.95 e^{±jθk}, observer r_k e^{±j 0.9 θk}, r_k = 0.30 … 0.63: well-conditioned.
+    // Ackermann: 6.1e-13 (double), 3.8e-4 (float); here 9e-13 and 1.0e-4.
+    std::vector<cd> plant, want;
+    for (int k = 0; k < 6; ++k) {
+      const double th = (k + 0.5) * std::numbers::pi / 6.5;
+      plant.push_back(std::polar(0.95, th));
+      plant.push_back(std::polar(0.95, -th));
+      const double r = 0.3 + 0.4 * k / 6.0;
+      want.push_back(std::polar(r, 0.9 * th));
+      want.push_back(std::polar(r, -0.9 * th));
+    }
+    const auto sys = companion_plant<S>(plant);
+    const auto L = test::made(place_observer_poles(sys, cast_poles<S>(want)));
+    CHECK(worst_miss(sys, L, want) <= test::tol<S>(1e-11, 2e-4));
+  }
 }

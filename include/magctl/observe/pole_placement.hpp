@@ -1,10 +1,17 @@
 #pragma once
 /// \file observe/pole_placement.hpp
-/// Observer gains by pole placement: Ackermann's formula for single-output systems.
+/// Observer gains by pole placement for single-output systems: the gain of Ackermann's formula,
 ///
 ///     O = [ C; C A; … ; C A^{N−1} ]                         (observability matrix)
 ///     φ(λ) = ∏ (λ − pᵢ) = λᴺ + α₁ λ^{N−1} + … + α_N         (desired error polynomial)
 ///     L = φ(A) O⁻¹ e_N,   e_N = [0 … 0 1]ᵀ                   ⇒  eig(A − L C) = {pᵢ}
+///
+/// computed without φ(A) or O⁻¹ (which lose digits with every power of A: 0.17 off at N = 12
+/// in double, 0.1–1.3 in float at N = 6…12 on a companion model with κ(O) = 1): in at least
+/// double precision, from the observer Hessenberg form of (A, C) and the Newton divided
+/// differences of its closed-loop eigenvector (`detail::obs::hessenberg_gain`), then rounded to
+/// S and checked — the eigenvalues of A − L C it achieves, computed by the project's kernel,
+/// must be the requested ones to a stated tolerance.
 ///
 /// Current-estimate form (error dynamics A − M C A): Ackermann on the pair (A, C A),
 ///     M = φ(A) (O A)⁻¹ e_N = A⁻¹ L,   ⇒  eig(A − M C A) = {pᵢ}     (needs A invertible)
@@ -16,7 +23,9 @@
 /// with the printed C; the thesis prints 359.86 and 386.86, labels swapped — erratum 4).
 ///
 /// Sources: Franklin, Powell & Workman, *Digital Control of Dynamic Systems* (3rd ed.), §8.2
-/// (estimator design, Ackermann's formula for the estimator; current estimator);
+/// (estimator design, Ackermann's formula for the estimator; current estimator); Miminis &
+/// Paige, Int. J. Control 35 (1982), and Datta, *Numerical Methods for Linear Control Systems*
+/// (2004), ch. 11 (pole placement on the Hessenberg form);
 /// Ogata, *Discrete-Time Control Systems* (2nd ed.), ch. 6 (pole placement, Ackermann's formula,
 /// observer design); thesis §4.3.
 ///
@@ -36,7 +45,12 @@
 /// - the observability matrix (of (A, C), or (A, C A) for the current form) has a 2-norm
 ///   condition number κ ≤ `max_observability_condition<S>()` = 1/√ε (`rank_deficient`, naming
 ///   κ): the gain then carries a relative error of about κ ε ≤ √ε — half the digits of S
-///   (float: κ ≤ 2896, double: κ ≤ 6.7·10⁷). κ depends on the scaling of the states.
+///   (float: κ ≤ 2896, double: κ ≤ 6.7·10⁷). κ depends on the scaling of the states;
+/// - the placed poles, eig(A − L C) for the returned (rounded) gain computed in double, of the
+///   matrix and of its transpose, each within `pole_tolerance<S>()` = ε^{1/3} times max(1, |p|)
+///   of a requested pole (float 4.9·10⁻³, double 6.1·10⁻⁶; an m-fold pole within its m-th
+///   root) (`rank_deficient`, naming the pole wanted, the one achieved, the miss and the
+///   tolerance): an assignment that sensitive cannot be trusted in S.
 ///
 /// Offline design code: O(N³), no heap (fixed-size Eigen), `noexcept`.
 
@@ -54,6 +68,7 @@
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
+#include "magctl/model/detail/dense.hpp"
 #include "magctl/model/detail/eigenvalues.hpp"
 #include "magctl/model/polynomial.hpp"
 #include "magctl/model/state_space.hpp"
@@ -163,31 +178,6 @@ template <Scalar S, int N>
   return pf;
 }
 
-/// Coefficients [1, α₁, …, α_N] of ∏(λ − pᵢ), multiplied out in real arithmetic.
-template <Scalar S, int N>
-[[nodiscard]] std::array<S, N + 1> characteristic_polynomial(const PoleFactors<S, N>& pf) noexcept {
-  std::array<S, N + 1> c{};
-  c[0] = S(1);
-  int degree = 0;
-  for (int k = 0; k < pf.count; ++k) {
-    const auto& f = pf.f[static_cast<std::size_t>(k)];
-    if (!f.pair) {  // × (λ − r)
-      for (int i = degree + 1; i >= 1; --i) c[static_cast<std::size_t>(i)] -= f.re * c[static_cast<std::size_t>(i - 1)];
-      degree += 1;
-    } else {  // × (λ² − 2a λ + a² + b²)
-      const S c1 = S(-2) * f.re;
-      const S c2 = f.re * f.re + f.im * f.im;
-      for (int i = degree + 2; i >= 1; --i) {
-        S v = c[static_cast<std::size_t>(i)] + c1 * c[static_cast<std::size_t>(i - 1)];
-        if (i >= 2) v += c2 * c[static_cast<std::size_t>(i - 2)];
-        c[static_cast<std::size_t>(i)] = v;
-      }
-      degree += 2;
-    }
-  }
-  return c;
-}
-
 /// The transmission zeros of the SISO model (A, b, c, d): eigenvalues of A − b c/d when d ≠ 0,
 /// else the roots of c adj(zI − A) b, whose coefficients c M_k b come from the Faddeev–LeVerrier
 /// recursion M₁ = I, M_k = A M_{k−1} + a_{k−1} I (a_k of det(zI − A)). For diagnostics only.
@@ -286,7 +276,7 @@ void explain_unobservable(Error& e, const Mat<S, N, N>& A, const Mat<S, N, 1>& b
   }
 }
 
-/// What `ackermann` needs to explain a refusal: the model's b, c and d (c, not C A, in the
+/// What `place_gain` needs to explain a refusal: the model's b, c and d (c, not C A, in the
 /// current form), and the variable of its plane.
 template <Scalar S, int N>
 struct DiagnosisModel {
@@ -297,12 +287,221 @@ struct DiagnosisModel {
   const char* var;
 };
 
-/// Ackermann: φ(A) O⁻¹ e_N for the pair (A, c), O = [c; c A; …]. `pair_name` labels O in errors.
-/// N may be a capacity: the order is then A's run-time size (every matrix inline).
+/// The requested poles as n complex numbers (a pair as re ± j·im) in the work precision W,
+/// in Leja order: the largest first, then each maximising the product of its distances to
+/// those before it (the stable order for a Newton-form recursion).
+template <class W, Scalar S, int Max>
+[[nodiscard]] std::array<std::complex<W>, Max> leja_poles(const PoleFactors<S, Max>& pf, Index n) noexcept {
+  std::array<std::complex<W>, Max> p{};
+  Index m = 0;
+  for (int k = 0; k < pf.count; ++k) {
+    const auto& f = pf.f[static_cast<std::size_t>(k)];
+    p[static_cast<std::size_t>(m++)] = {W(f.re), W(f.im)};
+    if (f.pair) p[static_cast<std::size_t>(m++)] = {W(f.re), -W(f.im)};
+  }
+  for (Index k = 0; k < n; ++k) {
+    Index best = k;
+    W best_v = -1;
+    for (Index i = k; i < n; ++i) {
+      W v = k == 0 ? std::abs(p[static_cast<std::size_t>(i)]) : W(1);
+      for (Index j = 0; j < k; ++j) v *= std::abs(p[static_cast<std::size_t>(i)] - p[static_cast<std::size_t>(j)]);
+      if (v > best_v) {
+        best_v = v;
+        best = i;
+      }
+    }
+    std::swap(p[static_cast<std::size_t>(k)], p[static_cast<std::size_t>(best)]);
+  }
+  return p;
+}
+
+/// The observer gain k with eig(A − k c) = `poles`, computed in W (at least double):
+///
+/// 1. orthogonal Q (Householder) with Qᵀ cᵀ = γ e₁ and H = Qᵀ Aᵀ Q upper Hessenberg — the
+///    observer Hessenberg form of (A, c), unreduced when (A, c) is observable;
+/// 2. H − e₁ fᵀ has the eigenvector x(λ) with x_n = 1 and rows 2…n of (H − λI) x = 0, so
+///    x_{i−1} = (λ xᵢ − Σ_{j≥i} h_{ij} x_j) / h_{i,i−1}, a polynomial in λ, and its first row
+///    asks fᵀ x(λ) = (H x(λ))₁ − λ x₁(λ) at every requested pole. Written in the Newton divided
+///    differences d_k = x[λ₁, …, λ_k] (the same recursion with λ xᵢ ↦ λ_k d_{k,i} + d_{k−1,i}),
+///    repeated poles need no special case (the conditions become derivatives) and nothing is
+///    divided by a difference of poles: fᵀ d_k = (H d_k)₁ − λ_k d_{k,1} − d_{k−1,1}, k = 1…n,
+///    an n×n system (triangular in exact arithmetic), solved with partial pivoting;
+/// 3. k = Q f / γ (eig(Aᵀ − cᵀ kᵀ) = eig(A − k c)).
+///
+/// No powers of A and no inverse of the observability matrix are formed (Ackermann's φ(A) O⁻¹
+/// gives the same gain in exact arithmetic, and loses digits with every power). Sources:
+/// Miminis & Paige, "An algorithm for pole assignment of time invariant linear systems", Int.
+/// J. Control 35 (1982) (the Hessenberg form, one pole at a time); Datta, *Numerical Methods
+/// for Linear Control Systems* (2004), ch. 11 (the Hessenberg eigenvector method). Complex
+/// poles are worked in complex arithmetic; the gain is real to rounding and its real part kept.
+template <class W, int N>
+[[nodiscard]] Vec<W, N> hessenberg_gain(const Mat<W, N, N>& A, const Mat<W, 1, N>& c,
+                                        const std::array<std::complex<W>, capacity<N>>& poles) noexcept {
+  using Cx = std::complex<W>;
+  constexpr int Max = capacity<N>;
+  const Index n = A.rows();
+  Mat<W, N, N> h = zero_matrix<W, N, N>(n, n);  // Aᵀ, element-wise (see check_achieved)
+  for (Index j = 0; j < n; ++j)
+    for (Index i = 0; i < n; ++i) h(i, j) = A(j, i);
+  Mat<W, N, N> q = Mat<W, N, N>::Identity(n, n);
+  std::array<W, Max> v{};
+  // A reflector P = I − 2 v vᵀ/(vᵀ v) on indices first… with P x = β e_first; applied as H ← P H P, Q ← Q P.
+  const auto reflect = [&](Index first, auto&& x_at) -> W {
+    W scale = 0;
+    for (Index i = first; i < n; ++i) scale = std::max(scale, std::abs(x_at(i)));
+    if (scale == W(0)) return W(0);
+    W ss = 0;
+    for (Index i = first; i < n; ++i) {
+      v[static_cast<std::size_t>(i)] = x_at(i) / scale;
+      ss += v[static_cast<std::size_t>(i)] * v[static_cast<std::size_t>(i)];
+    }
+    const W x0 = v[static_cast<std::size_t>(first)];
+    const W beta = -(x0 >= W(0) ? W(1) : W(-1)) * std::sqrt(ss);
+    v[static_cast<std::size_t>(first)] = x0 - beta;
+    const W vv = W(2) * (ss - x0 * beta);  // ‖v‖² = ss − x0² + (x0 − β)², β² = ss
+    const W tau = W(2) / (vv > W(0) ? vv : W(1));
+    for (Index j = 0; j < n; ++j) {  // H ← P H (rows first…)
+      W f = 0;
+      for (Index i = first; i < n; ++i) f += v[static_cast<std::size_t>(i)] * h(i, j);
+      f *= tau;
+      for (Index i = first; i < n; ++i) h(i, j) -= f * v[static_cast<std::size_t>(i)];
+    }
+    for (Index i = 0; i < n; ++i) {  // H ← H P, Q ← Q P (columns first…)
+      W f = 0, g = 0;
+      for (Index j = first; j < n; ++j) {
+        f += h(i, j) * v[static_cast<std::size_t>(j)];
+        g += q(i, j) * v[static_cast<std::size_t>(j)];
+      }
+      f *= tau;
+      g *= tau;
+      for (Index j = first; j < n; ++j) {
+        h(i, j) -= f * v[static_cast<std::size_t>(j)];
+        q(i, j) -= g * v[static_cast<std::size_t>(j)];
+      }
+    }
+    return beta * scale;
+  };
+  const W gamma = reflect(0, [&](Index i) { return c(0, i); });
+  for (Index k = 0; k + 2 < n; ++k) {
+    const W sub = reflect(k + 1, [&](Index i) { return h(i, k); });
+    h(k + 1, k) = sub;
+    for (Index i = k + 2; i < n; ++i) h(i, k) = W(0);
+  }
+  // Divided differences: row k of `dt` is d_{k+1}ᵀ, rhs[k] its right-hand side.
+  std::array<Cx, Max * Max> dt{};
+  std::array<Cx, Max> prev{}, cur{}, rhs{};
+  for (Index k = 0; k < n; ++k) {
+    const Cx lam = poles[static_cast<std::size_t>(k)];
+    cur[static_cast<std::size_t>(n - 1)] = k == 0 ? Cx(1) : Cx(0);
+    for (Index i = n - 1; i >= 1; --i) {
+      Cx acc = lam * cur[static_cast<std::size_t>(i)] + prev[static_cast<std::size_t>(i)];
+      for (Index j = i; j < n; ++j) acc -= h(i, j) * cur[static_cast<std::size_t>(j)];
+      cur[static_cast<std::size_t>(i - 1)] = acc / h(i, i - 1);
+    }
+    Cx r = -lam * cur[0] - prev[0];
+    for (Index j = 0; j < n; ++j) r += h(0, j) * cur[static_cast<std::size_t>(j)];
+    for (Index j = 0; j < n; ++j) dt[static_cast<std::size_t>(k + j * n)] = cur[static_cast<std::size_t>(j)];
+    rhs[static_cast<std::size_t>(k)] = r;
+    prev = cur;
+  }
+  (void)magctl::detail::solve_partial_pivot(dt.data(), n, rhs.data(), 1);
+  Vec<W, N> f = zero_vector<W, N>(n);
+  for (Index j = 0; j < n; ++j) f(j) = rhs[static_cast<std::size_t>(j)].real();
+  Vec<W, N> k = q * f;
+  k /= gamma;
+  return k;
+}
+
+/// The largest miss |achieved − requested| a design may leave, relative to max(1, |p|), for a
+/// simple pole: ε^{1/3} of S (float 4.9·10⁻³, double 6.1·10⁻⁶); a pole requested m times
+/// (a Jordan block, whose computed eigenvalues split by about δ^{1/m} for a perturbation δ)
+/// may miss by its m-th root.
+template <Scalar S>
+[[nodiscard]] inline S pole_tolerance() noexcept {
+  return std::cbrt(std::numeric_limits<S>::epsilon());
+}
+
+/// Checks that eig(A − k c), computed in W from the gain rounded to S, are the requested poles
+/// to `pole_tolerance<S>()`: each requested pole (in the caller's order) is matched to the
+/// nearest unmatched eigenvalue.
+template <Scalar S, class W, int N>
+[[nodiscard]] Status check_achieved(const Mat<W, N, N>& A, const Mat<W, 1, N>& c, const Vec<S, N>& k,
+                                    const PoleFactors<S, capacity<N>>& pf, const char* who,
+                                    const char* pair_name) noexcept {
+  constexpr int Max = capacity<N>;
+  const Index n = A.rows();
+  Mat<W, N, N> f = A;
+  f.noalias() -= k.template cast<W>() * c;
+  Mat<W, N, N> ft = zero_matrix<W, N, N>(n, n);  // (element-wise: GCC 12 misreads a transposed copy as uninitialised)
+  for (Index j = 0; j < n; ++j)
+    for (Index i = 0; i < n; ++i) ft(i, j) = f(j, i);
+  std::array<W, Max> re{}, im{}, re_t{}, im_t{};
+  if (!magctl::detail::real_eigenvalues(f.data(), n, false, re.data(), im.data()) ||
+      !magctl::detail::real_eigenvalues(ft.data(), n, false, re_t.data(), im_t.data()))
+    return make_error(ErrorCode::not_converged, who, ": the eigenvalues of the closed observer error dynamics of ",
+                      pair_name, " did not converge: the gain cannot be checked");
+  std::array<std::complex<W>, Max> want{};
+  std::array<int, Max> index{};
+  Index m = 0;
+  for (int j = 0; j < pf.count; ++j) {
+    const auto& g = pf.f[static_cast<std::size_t>(j)];
+    index[static_cast<std::size_t>(m)] = g.index;
+    want[static_cast<std::size_t>(m++)] = {W(g.re), W(g.im)};
+    if (g.pair) {
+      index[static_cast<std::size_t>(m)] = g.index;
+      want[static_cast<std::size_t>(m++)] = {W(g.re), -W(g.im)};
+    }
+  }
+  const W eps = W(std::numeric_limits<S>::epsilon());
+  const W tol = W(pole_tolerance<S>());
+  // The eigenvalues of F and of Fᵀ: the same in exact arithmetic, two rounding paths in the
+  // kernel. A pole whose computed values differ by more than the tolerance is too
+  // ill-conditioned to vouch for, and counts as missed.
+  for (const bool transposed : {false, true}) {
+    const std::array<W, Max>& r = transposed ? re_t : re;
+    const std::array<W, Max>& q = transposed ? im_t : im;
+    std::array<bool, Max> used{};
+    for (Index i = 0; i < n; ++i) {
+      const std::complex<W> p = want[static_cast<std::size_t>(i)];
+      const W scale = std::max(W(1), std::abs(p));
+      int mult = 0;
+      for (Index j = 0; j < n; ++j)
+        if (std::abs(want[static_cast<std::size_t>(j)] - p) <= W(100) * eps * scale) ++mult;
+      Index best = -1;
+      W dist = std::numeric_limits<W>::infinity();
+      for (Index j = 0; j < n; ++j) {
+        if (used[static_cast<std::size_t>(j)]) continue;
+        const W d = std::abs(std::complex<W>(r[static_cast<std::size_t>(j)], q[static_cast<std::size_t>(j)]) - p);
+        if (best < 0 || d < dist) {
+          best = j;
+          dist = d;
+        }
+      }
+      used[static_cast<std::size_t>(best)] = true;
+      const W allowed = std::pow(tol, W(1) / W(mult)) * scale;
+      if (dist <= allowed) continue;
+      const std::complex<W> got(r[static_cast<std::size_t>(best)], q[static_cast<std::size_t>(best)]);
+      return make_error(ErrorCode::rank_deficient, who, ": the placed poles miss: pole ", index[static_cast<std::size_t>(i)],
+                        " wanted ", p.real(), (p.imag() < 0 ? " - " : " + "), std::abs(p.imag()), "j, achieved ",
+                        got.real(), (got.imag() < 0 ? " - " : " + "), std::abs(got.imag()), "j (miss ", dist, " > ",
+                        allowed, ", tolerance eps^(1/3) = ", tol, " of ", scalar_name(static_cast<int>(sizeof(S))),
+                        mult > 1 ? " to the power 1/multiplicity" : "", ", times max(1, |p|)): the assignment for ",
+                        pair_name, " is too ill-conditioned");
+    }
+  }
+  return {};
+}
+
+/// The gain for the pair (A, c) (c = C, or C A in the current form) placing `pf`: refuses a
+/// pair whose observability matrix O = [c; c A; …] has κ(O) > 1/√ε of S (explaining why), then
+/// computes the gain in at least double (`hessenberg_gain`), rounds it to S and checks the
+/// eigenvalues it achieves (`check_achieved`). `pair_name` labels the pair in errors. N may be
+/// a capacity: the order is then A's run-time size (every matrix inline).
 template <Scalar S, int N>
-[[nodiscard]] Result<Vec<S, N>> ackermann(const Mat<S, N, N>& A, const Mat<S, 1, N>& c,
-                                          const std::array<S, capacity<N> + 1>& phi, const char* who,
-                                          const char* pair_name, const DiagnosisModel<S, N>& model) noexcept {
+[[nodiscard]] Result<Vec<S, N>> place_gain(const Mat<S, N, N>& A, const Mat<S, 1, N>& c,
+                                           const PoleFactors<S, capacity<N>>& pf, const char* who,
+                                           const char* pair_name, const DiagnosisModel<S, N>& model) noexcept {
+  using W = magctl::detail::WorkScalar<S>;
   const Index n = A.rows();
   Mat<S, N, N> o = zero_matrix<S, N, N>(n, n);
   o.row(0) = c;
@@ -316,7 +515,7 @@ template <Scalar S, int N>
   // a column-pivoting QR, for every dynamic size — compile time, no benefit).
   using Svd = std::conditional_t<is_capacity<N>, Eigen::JacobiSVD<Mat<S, N, N>, Eigen::NoQRPreconditioner>,
                                  Eigen::JacobiSVD<Mat<S, N, N>>>;
-  Svd svd(o, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Svd svd(o, Eigen::ComputeFullV);
   if (svd.info() != Eigen::Success)
     return make_error(ErrorCode::not_converged, who, ": the SVD of the observability matrix failed");
   const Vec<S, N> sv = svd.singularValues();
@@ -332,24 +531,14 @@ template <Scalar S, int N>
     return e;
   }
 
-  Vec<S, N> e_n = zero_vector<S, N>(n);
-  e_n(n - 1) = S(1);
-  const Vec<S, N> w = svd.solve(e_n);
-
-  // φ(A) = Aᴺ + α₁ A^{N−1} + … + α_N I by Horner's rule.
-  Mat<S, N, N> p = A;
-  p.diagonal().array() += phi[1];
-  for (Index k = 2; k <= n; ++k) {
-    Mat<S, N, N> next;
-    next.noalias() = p * A;
-    next.diagonal().array() += phi[static_cast<std::size_t>(k)];
-    p = next;
-  }
-  Vec<S, N> gain;
-  gain.noalias() = p * w;
+  const Mat<W, N, N> aw = A.template cast<W>();
+  const Mat<W, 1, N> cw = c.template cast<W>();
+  const Vec<W, N> kw = hessenberg_gain<W, N>(aw, cw, leja_poles<W>(pf, n));
+  const Vec<S, N> gain = kw.template cast<S>();
   if (!is_finite(gain))
     return make_error(ErrorCode::non_finite, who, ": the gain overflowed (poles or model too large for ",
                       scalar_name(static_cast<int>(sizeof(S))), ")");
+  MAGCTL_TRY((check_achieved<S, W, N>(aw, cw, gain, pf, who, pair_name)));
   return gain;
 }
 
@@ -358,12 +547,11 @@ template <Scalar S, int N>
                                                const PoleFactors<S, capacity<N>>& z, ObserverForm form,
                                                const char* who) noexcept {
   MAGCTL_TRY(check_stable(z, Plane::z, who));
-  const auto phi = characteristic_polynomial(z);
   const bool current = form == ObserverForm::current;
   const DiagnosisModel<S, N> dm{sys.B(), sys.C(), sys.D()(0, 0), current, "z"};
-  if (!current) return ackermann<S, N>(sys.A(), sys.C(), phi, who, "(A, C)", dm);
+  if (!current) return place_gain<S, N>(sys.A(), sys.C(), z, who, "(A, C)", dm);
   const Mat<S, 1, N> ca = sys.C() * sys.A();
-  return ackermann<S, N>(sys.A(), ca, phi, who, "(A, C A) (the current form also needs A invertible)", dm);
+  return place_gain<S, N>(sys.A(), ca, z, who, "(A, C A) (the current form also needs A invertible)", dm);
 }
 
 /// Real poles as complex numbers, into an array of the capacity, after checking their count.
@@ -449,8 +637,7 @@ template <Scalar S, int N>
   if (!s.ok()) return s.error();
   MAGCTL_TRY(detail::obs::check_stable(*s, detail::obs::Plane::s, who));
   const detail::obs::DiagnosisModel<S, N> dm{sys.B(), sys.C(), sys.D()(0, 0), false, "s"};
-  return detail::obs::ackermann<S, N>(sys.A(), sys.C(), detail::obs::characteristic_polynomial(*s), who, "(A, C)",
-                                      dm);
+  return detail::obs::place_gain<S, N>(sys.A(), sys.C(), *s, who, "(A, C)", dm);
 }
 template <Scalar S, int N>
 [[nodiscard]] Result<Vec<S, N>> place_observer_poles(const ContinuousStateSpace<S, N, 1, 1>& sys,
