@@ -9,3 +9,12 @@ foreach(tool IN ITEMS commission track)
   target_link_libraries(magctl-${tool} PRIVATE magctl_sim_fit magctl::io magctl_warnings)
   install(TARGETS magctl-${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endforeach()
+
+if(MAGCTL_BUILD_TESTS)  # the rigs are examples/rig's targets (resolved at generation)
+  add_test(NAME commission_rigs
+    COMMAND ${CMAKE_COMMAND} -DCOMMISSION=$<TARGET_FILE:magctl-commission> -DTRACK=$<TARGET_FILE:magctl-track>
+            -DBOUC_WEN=$<TARGET_FILE:magctl-rig-bouc-wen> -DMISBEHAVING=$<TARGET_FILE:magctl-rig-misbehaving>
+            -DRIGS=${CMAKE_CURRENT_SOURCE_DIR}/rigs -DWORK=${CMAKE_CURRENT_BINARY_DIR}/commission_rigs_work
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/commission_cli_test.cmake)
+  set_tests_properties(commission_rigs PROPERTIES TIMEOUT 900)
+endif()

@@ -406,13 +406,16 @@ struct MemoryDesign {
                                                 const std::vector<LinearModel>& others = {}, int taps = 32,
                                                 int q_half = 16, double margin = 0.03) {
   MemoryDesign best;
-  const double ladder[] = {0.5, 0.4, 0.32, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
+  const double ladder[] = {0.5, 0.45, 0.4, 0.36, 0.32, 0.28, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
   const double gains[] = {0.8, 0.6, 0.45, 0.33, 0.25};
   // The memory's set adds 1.5 samples of delay at nominal gain: one for the loop's, half a sample
   // for the phase the model misses near the cutoff (a resonance the ARX fit flattens).
   auto set = robust_set();
   set.push_back({1, 1.5});
   max_lead = std::clamp(max_lead, 0, 64);
+  // Two passes: first only gains kr >= 0.45 (a period's error falls by about 1 − kr: slow
+  // references need it), then any gain of the list.
+  for (int pass = 0; pass < 2; ++pass)
   for (const double frac : ladder) {
     const double wc = frac * std::numbers::pi;
     const auto q = design_q(wc, q_half);
@@ -453,6 +456,7 @@ struct MemoryDesign {
       }
     }
     for (const double kr : gains) {
+      if (pass == 0 && kr < 0.45) break;
       std::vector<double> l = best_l;
       for (auto& c : l) c *= kr;
       double worst = 0;
