@@ -26,7 +26,8 @@
 ///
 /// ## Guard
 /// The error energy E_p = mean e² over each period p (⌈N⌉ samples) is compared with the lowest
-/// seen since the memory started, E_min (not below `guard_floor`, the noise floor's energy). When
+/// seen since the memory started, E_min (not below `guard_floor`, the noise floor's energy, nor
+/// 10⁻¹² of the reference's mean square: numerical dust of an exact fit does not count). When
 /// E_p has grown for `guard_periods` periods in a row and exceeds `guard_ratio` · E_min — or the
 /// memory's output energy has grown for 2 `guard_periods` periods while E_p did not fall — the
 /// guard trips: learning stops for good (until `reset`), the stored period decays by
@@ -255,7 +256,7 @@ class LearningController {
         if (!((sat_hi && le > S(0)) || (sat_lo && le < S(0)))) next += le;
       }
       if (k >= static_cast<std::uint64_t>(p.lead)) put(slot, std::clamp(next, -p.memory_limit, p.memory_limit));
-      guard(e, u_rc, valid);
+      guard(e, u_rc, valid ? r : S(0), valid);
     }
     st_.tick = k + 1;
     st_.memory_output = u_rc;
@@ -270,7 +271,7 @@ class LearningController {
     st_.integral = S(0);
     hold_ = 0;
     faults_ = Fault::none;
-    acc_e_ = acc_u_ = S(0);
+    acc_e_ = acc_u_ = acc_r_ = S(0);
     in_period_ = 0;
     prev_e_ = prev_u_ = S(0);
     grow_e_ = grow_u_ = 0;
@@ -309,14 +310,16 @@ class LearningController {
     whole_period_ = static_cast<std::int64_t>(std::ceil(p.period));
   }
 
-  void guard(S e, S u_rc, bool valid) noexcept {
+  void guard(S e, S u_rc, S r, bool valid) noexcept {
     const Params& p = params_;
     if (valid) acc_e_ += e * e;
     acc_u_ += u_rc * u_rc;
+    acc_r_ += r * r;
     if (++in_period_ < whole_period_) return;
     const S en = acc_e_ / static_cast<S>(whole_period_);
     const S un = acc_u_ / static_cast<S>(whole_period_);
-    acc_e_ = acc_u_ = S(0);
+    const S rn = acc_r_ / static_cast<S>(whole_period_);
+    acc_e_ = acc_u_ = acc_r_ = S(0);
     in_period_ = 0;
     ++st_.periods;
     st_.period_energy = en;
@@ -332,7 +335,8 @@ class LearningController {
         grow_u_ = 0;
       }
       st_.min_energy = std::min(st_.min_energy, en);
-      const S floor = std::max(st_.min_energy, p.guard_floor);
+      // An error below 10⁻⁶ of the reference's RMS is numerical dust, never a divergence.
+      const S floor = std::max({st_.min_energy, p.guard_floor, S(1e-12) * rn});
       const bool error_grows = grow_e_ >= p.guard_periods && en > p.guard_ratio * floor;
       const bool memory_grows = grow_u_ >= 2 * p.guard_periods && en >= e_at_u_grow_ && en > S(2) * floor;
       if (error_grows || memory_grows) st_.tripped = true;
@@ -350,7 +354,7 @@ class LearningController {
   std::int64_t whole_period_ = 1;
   int hold_ = 0;
   Fault faults_ = Fault::none;
-  S acc_e_ = 0, acc_u_ = 0, prev_e_ = 0, prev_u_ = 0, e_at_u_grow_ = 0;
+  S acc_e_ = 0, acc_u_ = 0, acc_r_ = 0, prev_e_ = 0, prev_u_ = 0, e_at_u_grow_ = 0;
   std::int64_t in_period_ = 0;
   int grow_e_ = 0, grow_u_ = 0;
   std::array<S, 2 * error_capacity> errors_{};
