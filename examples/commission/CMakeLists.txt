@@ -10,7 +10,8 @@ foreach(tool IN ITEMS commission track)
   install(TARGETS magctl-${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endforeach()
 
-if(MAGCTL_BUILD_TESTS)  # the rigs are examples/rig's targets (resolved at generation)
+# Not in the sanitizer build (as demo_runs: minutes of simulation at -O0 that test no other path).
+if(MAGCTL_BUILD_TESTS AND NOT MAGCTL_SANITIZE)  # the rigs are examples/rig's targets (resolved at generation)
   add_test(NAME commission_rigs
     COMMAND ${CMAKE_COMMAND} -DCOMMISSION=$<TARGET_FILE:magctl-commission> -DTRACK=$<TARGET_FILE:magctl-track>
             -DBOUC_WEN=$<TARGET_FILE:magctl-rig-bouc-wen> -DMISBEHAVING=$<TARGET_FILE:magctl-rig-misbehaving>
