@@ -11,6 +11,7 @@
 
 #include "magctl/io/controller_file.hpp"
 
+#include "spec.hpp"
 #include "tool.hpp"
 
 namespace {
@@ -27,54 +28,6 @@ constexpr std::string_view usage =
     "  writes DIR/controller.json, DIR/report.md, DIR/report.json and every experiment's record (CSV)\n"
     "  --timeout S: the per-reply timeout of an exec: rig (default 10)\n"
     "exit: 0 controller written, 3 the spec is infeasible (the report says what is reachable), 1 rig fault, 2 usage\n";
-
-struct SpecFile {
-  nlohmann::json references;
-  double budget = 120, u_limit = std::numeric_limits<double>::infinity(), goal = 1;
-};
-
-std::optional<SpecFile> parse_spec_shape(const std::string& text, const std::string& src, Failure& fail) {
-  auto doc = nlohmann::json::parse(text, nullptr, false);
-  if (doc.is_discarded()) {
-    fail = {t::exit_usage, src + ": not valid JSON"};
-    return std::nullopt;
-  }
-  if (!doc.is_object()) {
-    fail = {t::exit_usage, src + ": /: must be an object"};
-    return std::nullopt;
-  }
-  SpecFile s;
-  for (auto it = doc.begin(); it != doc.end(); ++it) {
-    const std::string& k = it.key();
-    if (k != "references" && k != "experiment_budget_s" && k != "u_limit_v" && k != "goal_rms_percent") {
-      fail = {t::exit_usage, src + ": /" + k + ": unknown key; expected one of references, experiment_budget_s, u_limit_v, goal_rms_percent"};
-      return std::nullopt;
-    }
-  }
-  if (!doc.contains("references")) {
-    fail = {t::exit_usage, src + ": /: missing required key \"references\""};
-    return std::nullopt;
-  }
-  if (!doc["references"].is_array() || doc["references"].empty() || doc["references"].size() > 32) {
-    fail = {t::exit_usage, src + ": /references: must be an array of 1 to 32 reference objects"};
-    return std::nullopt;
-  }
-  s.references = doc["references"];
-  const auto positive = [&](const char* key, double& v, double hi) {
-    if (!doc.contains(key)) return true;
-    const auto& j = doc[key];
-    if (!j.is_number() || !std::isfinite(j.get<double>()) || !(j.get<double>() > 0) || j.get<double>() > hi) {
-      fail = {t::exit_usage, src + ": /" + key + ": must be a finite number > 0 and <= " + magctl::commission::detail::fmt(hi)};
-      return false;
-    }
-    v = j.get<double>();
-    return true;
-  };
-  if (!positive("experiment_budget_s", s.budget, 86400) || !positive("u_limit_v", s.u_limit, 1e6) ||
-      !positive("goal_rms_percent", s.goal, 100))
-    return std::nullopt;
-  return s;
-}
 
 nlohmann::json model_json(const LinearModel& m) {
   return {{"structure", "arx"}, {"a", m.a}, {"b", m.b}, {"nk", m.nk}, {"intercept", m.intercept},
@@ -245,7 +198,7 @@ int run(int argc, char** argv) {
     return t::exit_usage;
   }
   Failure fail;
-  auto shape = parse_spec_shape(text, spec_path, fail);
+  auto shape = t::parse_spec_file(text, spec_path, fail);
   if (!shape) {
     std::cerr << "magctl-commission: " << fail.message << "\n";
     return fail.status;
