@@ -10,6 +10,13 @@ foreach(tool IN ITEMS commission track)
   install(TARGETS magctl-${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endforeach()
 
+if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
+  add_executable(test_examples_commission commission_test.cpp)
+  target_link_libraries(test_examples_commission PRIVATE magctl_catch_main magctl_sim_fit magctl::io magctl_warnings)
+  target_include_directories(test_examples_commission PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  add_test(NAME test_examples_commission COMMAND test_examples_commission)
+endif()
+
 # Not in the sanitizer build (as demo_runs: minutes of simulation at -O0 that test no other path).
 if(MAGCTL_BUILD_TESTS AND NOT MAGCTL_SANITIZE)  # the rigs are examples/rig's targets (resolved at generation)
   add_test(NAME commission_rigs
