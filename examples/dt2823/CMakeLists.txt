@@ -55,6 +55,12 @@ if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
                        PASS_REGULAR_EXPRESSION "stopped by signal after 1000 ticks.*D/A on exit: 0\\.000000 V.*1000 rows")
   add_test(NAME dt2823_track_bad_base COMMAND dt2823-track --hardware 0x241)
   set_tests_properties(dt2823_track_bad_base PROPERTIES PASS_REGULAR_EXPRESSION "must be 16-byte aligned")
+  # A base beyond 16 bits is refused as it is written, not truncated to port 0x0000 (the DMA controller).
+  add_test(NAME dt2823_track_base_beyond_16_bits COMMAND dt2823-track --hardware 0x1000000000)
+  set_tests_properties(dt2823_track_base_beyond_16_bits PROPERTIES
+                       PASS_REGULAR_EXPRESSION "--hardware 0x1000000000: port base 0x1000000000 does not fit 16 bits")
+  add_test(NAME dt2823_track_base_system_board COMMAND dt2823-track --hardware 0x20)
+  set_tests_properties(dt2823_track_base_system_board PROPERTIES PASS_REGULAR_EXPRESSION "system board's ports")
   if(dt2823_comedi)
     add_test(NAME dt2823_track_comedi COMMAND dt2823-track --comedi /dev/comedi-missing)
     set_tests_properties(dt2823_track_comedi PROPERTIES PASS_REGULAR_EXPRESSION "comedi_open\\(/dev/comedi-missing\\) failed")

@@ -356,6 +356,44 @@ TEST_CASE("a sample (read, convert, write) does not allocate", "[dt2823]") {
 #endif
 }
 
+TEST_CASE("a port base is refused unless it fits 16 bits, is aligned and lies where ISA boards live", "[dt2823]") {
+  // What --hardware 0x1000000000 did before: truncated to port 0x0000, the first DMA controller.
+  const struct {
+    unsigned long long base;
+    const char* says;
+  } refused[] = {
+      {0x1000000000ull, "0x1000000000 does not fit 16 bits"},
+      {0x10000, "0x10000 does not fit 16 bits"},
+      {0x241, "0x241 must be 16-byte aligned"},
+      {0x248, "must be 16-byte aligned"},
+      {0x000, "0x000 lies in 0x000 ... 0x0FF, the system board's"},
+      {0x0F0, "DMA and interrupt controllers"},
+      {0x400, "0x400 must be at most 0x3F0"},
+      {0xFFF0, "at most 0x3F0"},
+  };
+  for (const auto& r : refused) {
+    INFO(r.base);
+    const auto s = check_port_base(r.base);
+    REQUIRE_FALSE(s.ok());
+    CHECK(s.error().code == magctl::ErrorCode::invalid_argument);
+    CHECK(mentions(s.error(), r.says));
+  }
+  for (unsigned long long ok : {0x100ull, 0x200ull, 0x240ull, 0x3F0ull}) {
+    INFO(ok);
+    CHECK(check_port_base(ok).ok());
+  }
+  CHECK(hex_address(0x240).view() == "0x240");
+  CHECK(hex_address(0).view() == "0x000");
+  CHECK(hex_address(0x1000000000ull).view() == "0x1000000000");
+#if DT2823_HAS_PORT_IO
+  // LinuxPortIo applies the same rule before ioperm: no port is asked for.
+  auto io = LinuxPortIo::open(0x1000000000ull);
+  REQUIRE_FALSE(io.ok());
+  CHECK(mentions(io.error(), "LinuxPortIo: port base 0x1000000000 does not fit 16 bits"));
+  CHECK_FALSE(mentions(io.error(), "ioperm"));
+#endif
+}
+
 #if DT2823_HAS_PORT_IO
 TEST_CASE("port I/O without the privilege is a clear error, not a crash", "[dt2823]") {
   auto bad = LinuxPortIo::open(0x241);

@@ -54,7 +54,7 @@ struct Args {
   std::string plant = DT2823_HAS_JA ? "ja" : "linear";
   std::string out;
   std::string comedi_device;
-  unsigned base = 0x240;
+  unsigned long long base = 0x240;
   int latency = 2;
   dt2823::TrackOptions track;
 };
@@ -170,8 +170,11 @@ int main(int argc, char** argv) {
     else if (arg == "--hardware") {
       const char* v = value();
       if (!v || !integer(v, n) || n < 0) return usage("--hardware needs a port base address such as 0x240");
+      // Checked here, before any narrowing: 0x1000000000 must not become port 0x0000.
+      if (auto s = dt2823::check_port_base(static_cast<unsigned long long>(n)); !s.ok())
+        return usage(("--hardware " + std::string(v) + ": " + std::string(s.error().what())).c_str());
       a.mode = Args::Mode::hardware;
-      a.base = unsigned(n);
+      a.base = static_cast<unsigned long long>(n);
     } else if (arg == "--comedi") {
       const char* v = value();
       if (!v) return usage("--comedi needs a device such as /dev/comedi0");
@@ -253,7 +256,7 @@ int main(int argc, char** argv) {
           return 1;
         }
         char what[48];
-        std::snprintf(what, sizeof what, "DT2823 at port base 0x%03X", a.base);
+        std::snprintf(what, sizeof what, "DT2823 at port base 0x%03llX", a.base);
         return run_on(*adc, a, what, [] { return std::nan(""); });
 #else
         return usage("--hardware: port I/O (<sys/io.h>, Linux x86) is not available on this platform");
