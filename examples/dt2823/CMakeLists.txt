@@ -59,6 +59,13 @@ if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
   add_test(NAME dt2823_track_base_beyond_16_bits COMMAND dt2823-track --hardware 0x1000000000)
   set_tests_properties(dt2823_track_base_beyond_16_bits PROPERTIES
                        PASS_REGULAR_EXPRESSION "--hardware 0x1000000000: port base 0x1000000000 does not fit 16 bits")
+  # Without --out no row is kept: 2*10^6 ticks run in 60 MB of address space (they needed 66 MB of rows alone).
+  if(NOT MAGCTL_SANITIZE)
+    add_test(NAME dt2823_track_no_rows_without_out
+             COMMAND sh -c "ulimit -v 60000 && exec \"$0\" --plant linear --fast --duration 500" $<TARGET_FILE:dt2823-track>)
+    set_tests_properties(dt2823_track_no_rows_without_out PROPERTIES
+                         PASS_REGULAR_EXPRESSION "2000000 of 2000000 ticks.*RMS error 0\\.0[0-9]+ um.*D/A on exit: 0\\.000000 V")
+  endif()
   add_test(NAME dt2823_track_base_system_board COMMAND dt2823-track --hardware 0x20)
   set_tests_properties(dt2823_track_base_system_board PROPERTIES PASS_REGULAR_EXPRESSION "system board's ports")
   if(dt2823_comedi)

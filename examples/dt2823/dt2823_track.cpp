@@ -82,8 +82,12 @@ bool integer(const char* text, long& v) {
 void print_summary(const char* what, const Args& a, const dt2823::TrackSummary& s, double final_volts) {
   std::printf("dt2823-track: %s, controller %s, %.3g um at %.3g Hz, %ld of %ld ticks at %.0f Hz\n", what,
               a.controller.c_str(), a.track.amplitude_um, a.track.frequency_hz, s.run, s.planned, a.track.rate_hz);
-  std::printf("  RMS error %.4f um, max error %.4f um (from t = %.3f s); saturated %ld ticks\n", s.rms_error_um,
-              s.max_error_um, s.metric_from_s, s.saturated);
+  if (s.metric_samples > 0)
+    std::printf("  RMS error %.4f um, max error %.4f um (from t = %.3f s); saturated %ld ticks\n", s.rms_error_um,
+                s.max_error_um, s.metric_from_s, s.saturated);
+  else
+    std::printf("  no error metric: the run stopped before t = %.3f s; saturated %ld ticks\n", s.metric_from_s,
+                s.saturated);
   const auto& L = s.loop;
   if (!a.track.fast)
     std::printf("  loop: wake-up latency p50 %.1f us, p99 %.1f us, max %.1f us; compute p50 %.1f us, p99 %.1f us, "
@@ -120,7 +124,7 @@ int finish(const char* what, const Args& a, const dt2823::TrackSummary& s, const
 /// Runs the loop with the chosen controller on `io`; `final_volts` reads the D/A after it.
 template <class Io, class FinalVolts>
 int run_on(Io& io, const Args& a, const char* what, FinalVolts final_volts) {
-  dt2823::TrackRecord rec(dt2823::planned_ticks(a.track));
+  dt2823::TrackRecord rec(dt2823::planned_ticks(a.track), /*keep_rows=*/!a.out.empty());  // rows only for --out
   dt2823::stop_requested = 0;
   if (auto s = dt2823::install_stop_handlers(); !s.ok()) {
     std::fprintf(stderr, "%s\n", std::string(s.error().what()).c_str());

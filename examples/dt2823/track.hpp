@@ -7,7 +7,7 @@
 //   u(k) = controller.step(r(k + d + h), y(k)) (h = the controller's preview horizon, if any;
 //                                              d = loop_delay, 1: see below)
 //   write_volts(u(k))                         (clamped; a failed write: trip, stop)
-//   record t, r(k), y(k), u(k), faults        (into buffers sized before the loop)
+//   record t, r(k), y(k), u(k), faults        (into buffers sized before the loop, when kept)
 // with r(k) = A sin(2π f kT). The tracking error e(k) = r(k) − y(k) compares the measurement at
 // t = kT with the reference at the same time; it includes the A/D's quantisation. A sampled
 // loop has one sample of delay: the command written at tick k is first measured at tick k + 1
@@ -50,14 +50,19 @@ struct TrackOptions {
   double metric_from_s = -1;  ///< errors measured from this time; < 0: over the second half of the ticks run
 };
 
-/// Per tick, sized before the loop.
+/// The run's ticks: `planned` of them, `size` run. With `keep` (a run that writes --out) one
+/// row per tick, sized before the loop (33 bytes a tick); without, no rows and no heap at all —
+/// the error metrics are then streamed in the tick (see `track`).
 struct TrackRecord {
   std::vector<double> t, r, y, u;
   std::vector<unsigned char> faults;
+  long planned = 0;
   long size = 0;
-  explicit TrackRecord(long ticks)
-      : t(std::size_t(ticks)), r(std::size_t(ticks)), y(std::size_t(ticks)), u(std::size_t(ticks)),
-        faults(std::size_t(ticks)) {}
+  bool keep = true;
+  explicit TrackRecord(long ticks, bool keep_rows = true)
+      : t(keep_rows ? std::size_t(ticks) : 0), r(keep_rows ? std::size_t(ticks) : 0),
+        y(keep_rows ? std::size_t(ticks) : 0), u(keep_rows ? std::size_t(ticks) : 0),
+        faults(keep_rows ? std::size_t(ticks) : 0), planned(ticks), keep(keep_rows) {}
 };
 
 struct TrackSummary {
@@ -67,6 +72,7 @@ struct TrackSummary {
   std::optional<magctl::Error> shutdown;  ///< zero_output's own error at the end, if any
   long saturated = 0;
   double rms_error_um = 0, max_error_um = 0, metric_from_s = 0;
+  long metric_samples = 0;  ///< ticks in the error window (0: the run stopped before it)
   magctl::rt::LoopStats loop;
 };
 
@@ -96,13 +102,19 @@ template <class C>
 }
 
 /// Runs the loop; `io` ends at 0 V whatever happens. `stop` is usually &stop_requested.
+/// Errors are measured from `o.metric_from_s`, or else over the second half of the ticks run when
+/// `rec` keeps rows, and over the second half of the planned ticks when it does not (the window
+/// must be known before the run to be streamed; a complete run gives the same figures).
 template <AnalogIo A, magctl::Controller C>
 [[nodiscard]] TrackSummary track(A& io, C& controller, const TrackOptions& o, TrackRecord& rec,
                                  const volatile std::sig_atomic_t* stop) {
   using S = typename C::scalar_type;
   TrackSummary sum;
-  sum.planned = long(rec.t.size());
+  sum.planned = rec.planned;
   const double T = 1.0 / o.rate_hz;
+  const double streamed_from_s = o.metric_from_s >= 0 ? o.metric_from_s : double(sum.planned / 2) * T;
+  double streamed_se = 0, streamed_max = 0;
+  long streamed_n = 0;
   const double w = 2 * std::numbers::pi * o.frequency_hz;
   const int h = preview_of(controller) + o.loop_delay;
   std::optional<magctl::Error> fault;
@@ -128,12 +140,19 @@ template <AnalogIo A, magctl::Controller C>
       }
       const magctl::Fault f = io.faults() | controller.faults();
       if (magctl::has(f, magctl::Fault::saturated)) ++saturated;
-      const auto i = std::size_t(k);
-      rec.t[i] = double(k) * T;
-      rec.r[i] = r;
-      rec.y[i] = y;
-      rec.u[i] = u;
-      rec.faults[i] = static_cast<unsigned char>(f);
+      if (rec.keep) {
+        const auto i = std::size_t(k);
+        rec.t[i] = double(k) * T;
+        rec.r[i] = r;
+        rec.y[i] = y;
+        rec.u[i] = u;
+        rec.faults[i] = static_cast<unsigned char>(f);
+      } else if (double(k) * T >= streamed_from_s - 0.5 * T) {
+        const double e = r - y;
+        streamed_se += e * e;
+        streamed_max = std::max(streamed_max, std::abs(e));
+        ++streamed_n;
+      }
       rec.size = k + 1;
       if (k == o.raise_sigint_at) std::raise(SIGINT);
       return true;
@@ -154,6 +173,13 @@ template <AnalogIo A, magctl::Controller C>
   sum.fault = fault;
   sum.saturated = saturated;
   sum.stopped_by_signal = !fault && stop != nullptr && *stop != 0;
+  if (!rec.keep) {
+    sum.metric_from_s = streamed_from_s;
+    sum.metric_samples = streamed_n;
+    sum.max_error_um = streamed_max;
+    sum.rms_error_um = streamed_n ? std::sqrt(streamed_se / double(streamed_n)) : 0;
+    return sum;
+  }
   sum.metric_from_s = o.metric_from_s >= 0 ? o.metric_from_s : double(rec.size / 2) * T;
   double se = 0;
   long n = 0;
@@ -165,11 +191,14 @@ template <AnalogIo A, magctl::Controller C>
     ++n;
   }
   sum.rms_error_um = n ? std::sqrt(se / double(n)) : 0;
+  sum.metric_samples = n;
   return sum;
 }
 
-/// The record as CSV: header t_s,r_um,y_um,u_v,faults and one row per tick run.
+/// The record as CSV: header t_s,r_um,y_um,u_v,faults and one row per tick run (a record that
+/// kept no rows is refused).
 [[nodiscard]] inline magctl::Status write_csv(const char* path, const TrackRecord& rec) noexcept {
+  if (!rec.keep) return magctl::make_error(magctl::ErrorCode::invalid_argument, "dt2823-track: the record kept no rows for ", path);
   std::FILE* f = std::fopen(path, "w");
   if (!f) return magctl::make_error(magctl::ErrorCode::io_error, "dt2823-track: cannot write ", path);
   std::fprintf(f, "t_s,r_um,y_um,u_v,faults\n");

@@ -237,6 +237,29 @@ TEST_CASE("SIGINT raised from a tick: the loop stops, D/A at 0 V, the CSV holds 
   std::remove(path.c_str());
 }
 
+TEST_CASE("without --out the record keeps no rows: no heap per tick, the same metrics streamed", "[dt2823][track]") {
+  const TrackOptions o = fast(0.5);
+  TrackRecord none(100'000'000, /*keep_rows=*/false);  // 10^8 ticks: 3.3 GB if it kept rows
+  CHECK(none.t.capacity() + none.r.capacity() + none.y.capacity() + none.u.capacity() + none.faults.capacity() == 0);
+  CHECK_FALSE(write_csv("dt2823_none.csv", none).ok());
+
+  auto a1 = started_adapter();
+  auto a2 = started_adapter();
+  auto c1 = made(firmware::make_thesis_controller<double>());
+  auto c2 = made(firmware::make_thesis_controller<double>());
+  TrackRecord kept(planned_ticks(o)), streamed(planned_ticks(o), false);
+  const auto s1 = track(a1, c1, o, kept, nullptr);
+  const auto s2 = track(a2, c2, o, streamed, nullptr);
+  CHECK(s2.run == 2000);
+  CHECK(streamed.size == 2000);
+  CHECK(s2.metric_from_s == s1.metric_from_s);
+  CHECK(s2.metric_samples == s1.metric_samples);
+  CHECK(s2.metric_samples == 1000);
+  CHECK(s2.rms_error_um == s1.rms_error_um);  // same values, same order of summation
+  CHECK(s2.max_error_um == s1.max_error_um);
+  CHECK(a2.io().da_volts() == 0.0);
+}
+
 TEST_CASE("the loop runs in real time on rt::run_periodic", "[dt2823][track]") {
   auto adc = started_adapter();
   auto c = made(firmware::make_thesis_controller<double>());
