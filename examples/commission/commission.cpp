@@ -11,6 +11,7 @@
 
 #include "magctl/io/controller_file.hpp"
 
+#include "emit_header.hpp"
 #include "spec.hpp"
 #include "tool.hpp"
 
@@ -22,6 +23,7 @@ namespace t = magctl::commission::tool;
 
 constexpr std::string_view usage =
     "usage: magctl-commission --rig RIG --spec SPEC.json --out DIR [--progress] [--timeout S]\n"
+    "       magctl-commission --emit-header FILE.hpp CONTROLLER.json [--period-hz F0]   (firmware header, docs/firmware.md)\n"
     "  RIG: sim:FILE.json | exec:COMMAND (magctl-rig/1, docs/rig-protocol.md) | dt2823:BASE | comedi:/dev/comediN\n"
     "  SPEC.json: {\"references\": [reference objects as in magctl-sim], \"experiment_budget_s\": 120,\n"
     "              \"u_limit_v\": optional, \"goal_rms_percent\": 1}\n"
@@ -150,6 +152,7 @@ magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& s
 }
 
 int run(int argc, char** argv) {
+  if (argc >= 2 && std::string_view(argv[1]) == "--emit-header") return magctl::commission::emit::run_emit_header(argc, argv);
   std::string rig_spec, spec_path, out_dir;
   bool progress = false;
   double timeout = 10;
