@@ -27,7 +27,7 @@ add_executable(dt2823-track dt2823_track.cpp)
 target_link_libraries(dt2823-track PRIVATE magctl_dt2823 magctl_warnings)
 
 if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
-  set(dt2823_test_sources board_test.cpp track_test.cpp)
+  set(dt2823_test_sources board_test.cpp track_test.cpp safety_test.cpp)
   if(dt2823_comedi)
     list(APPEND dt2823_test_sources comedi_test.cpp)
   endif()

@@ -20,7 +20,9 @@
 // reads were made, so preemption alone cannot fail a wait), whichever comes first; a miss is an
 // Error with code `timeout` naming the register, the bit, the reads made and the time spent;
 // every status word is read once per poll and its error bit (ADCSR 15, DACSR 15) checked in the
-// same word; commands are clamped (±4 V by default) before the converter's own range.
+// same word; a status word of 0xFFFF is a board gone from the bus, said so; commands are clamped
+// (±4 V by default) before the converter's own range; read_volts watches the A/D words for
+// stuck data bits while the command moves (stuck_bits.hpp).
 //
 // Per sample (read_ad, write_da, read_volts, write_volts): noexcept, no heap, O(wait) accesses.
 #include <chrono>
@@ -33,6 +35,7 @@
 #include "conversions.hpp"
 #include "port_io.hpp"
 #include "registers.hpp"
+#include "stuck_bits.hpp"
 
 namespace dt2823 {
 
@@ -49,6 +52,9 @@ struct Dt2823Params {
   /// the middle of a wait is not mistaken for a hung board: the board gets its reads after
   /// the thread is back.
   long min_reads_before_timeout = 16;
+  /// Stuck A/D data bits and a pinned reading while the command moves (stuck_bits.hpp):
+  /// read_volts then fails with an io_error naming the bit. `window = 0` turns it off.
+  StuckBitParams stuck{};
 };
 
 template <PortIo Io, magctl::Scalar S = double>
@@ -76,6 +82,7 @@ class Dt2823 {
     MAGCTL_TRY(check(p.ad, "Dt2823: ad"));
     MAGCTL_TRY(check(p.da, "Dt2823: da"));
     MAGCTL_TRY(check(p.clamp, "Dt2823: clamp"));
+    MAGCTL_TRY(check(p.stuck, "Dt2823: stuck"));
     return Dt2823(static_cast<Io&&>(io), p);
   }
 
@@ -158,13 +165,16 @@ class Dt2823 {
   [[nodiscard]] magctl::Result<S> read_volts() noexcept {
     auto raw = read_ad();
     if (!raw.ok()) return raw.error();
+    if (auto s = stuck_.reading(*raw, signed_count(*raw, p_.ad.coding)); !s.ok()) return s.error();
     return counts_to_volts(*raw, p_.ad);
   }
 
   [[nodiscard]] magctl::Status write_volts(S v) noexcept {
     bool clamped = false, clipped = false;
-    const std::uint16_t w = volts_to_raw(p_.clamp.apply(v, clamped), p_.da, &clipped);
+    const S c = p_.clamp.apply(v, clamped);
+    const std::uint16_t w = volts_to_raw(c, p_.da, &clipped);
     command_faults_ = clamped || clipped ? magctl::Fault::saturated : magctl::Fault::none;
+    stuck_.command(double(c));
     return write_da(w);
   }
 
@@ -183,7 +193,7 @@ class Dt2823 {
   [[nodiscard]] const Io& io() const noexcept { return io_; }
 
  private:
-  Dt2823(Io&& io, const Params& p) noexcept : io_(static_cast<Io&&>(io)), p_(p) {}
+  Dt2823(Io&& io, const Params& p) noexcept : io_(static_cast<Io&&>(io)), p_(p), stuck_(p.stuck) {}
 
   /// Polls `offset` until (word & want) is set (`level` true) or clear (false); each word read
   /// once, its `error_bit` checked first. Bounded by p_.wait_reads reads and p_.wait_timeout_s.
@@ -198,6 +208,12 @@ class Dt2823 {
     while (reads < p_.wait_reads) {
       v = io_.read16(offset);
       ++reads;
+      // No status word of the configured board reads all ones (ADCSR: gain 0, channel <= 3;
+      // DACSR: channel <= 1): it is the floating bus of a board that is not there.
+      if (v == 0xFFFF)
+        return magctl::make_error(magctl::ErrorCode::io_error, "Dt2823: ", reg::name(offset),
+                                  " = 0xFFFF while waiting for ", what,
+                                  ": the board does not answer (every bit reads 1: gone from the bus?)");
       if (v & error_bit)
         return magctl::make_error(magctl::ErrorCode::io_error, "Dt2823: ", reg::name(offset), " = ", hex16(v).view(),
                                   ": error bit 15 set (", offset == reg::adcsr ? "A/D overrun or mux error" : "D/A error",
@@ -219,6 +235,7 @@ class Dt2823 {
   Params p_;
   magctl::Fault faults_ = magctl::Fault::none;
   magctl::Fault command_faults_ = magctl::Fault::none;
+  StuckBitMonitor stuck_;
 };
 
 }  // namespace dt2823
