@@ -182,7 +182,10 @@ TEMPLATE_TEST_CASE("InverseCompensated composes with the sliding-mode family in 
   st.switching.k1 = S(1e-3);
   st.switching.k2 = S(100);
   st.switching.integrator_limit = S(1);
-  check_law(made(SuperTwistingLaw<S, 2>::make(model, st)), "super-twisting", tol<S>(1e-5, 0.05), tol<S>(1e-4, 0.05));
+  // The sign(S) in √|S| sign(S) turns a rounding difference at S ≈ 0 into a different command in
+  // either precision (an observer gain 1e-14 different moved the double run's largest gap from
+  // < 1e-5 to 4 % of the amplitude): compared, like the relay, by the tracking error's RMS.
+  check_law(made(SuperTwistingLaw<S, 2>::make(model, st)), "super-twisting", 0, tol<S>(1e-4, 0.05));
   VariableGainSmcParams<S> vg;
   vg.switching.a = S(1.2);
   vg.switching.gain_min = S(0.05);

@@ -333,8 +333,10 @@ TEMPLATE_TEST_CASE("Relay SMC on the thesis model: e = -D K sgn S(k-1) and |S| s
     INFO("K = " << cs.K << " tau = " << cs.tau << ": |S| in [" << res.s_min << ", " << res.s_max << "], band "
                 << phi_star << " +- " << slack << ", |e| max " << res.e_max << " (E = " << E << ")");
     CHECK(res.saturated == 0);
-    CHECK(res.relation <= E * tol<S>(1e-9, 2e-3));
-    CHECK(res.e_max <= E * (1 + tol<S>(1e-9, 2e-3)));
+    // float: the loop's rounding (2.06e-3 measured with the observer gain placed on the Hessenberg
+    // form, which is nearer the double gain than Ackermann's was; 2e-3 before).
+    CHECK(res.relation <= E * tol<S>(1e-9, 3e-3));
+    CHECK(res.e_max <= E * (1 + tol<S>(1e-9, 3e-3)));
     CHECK(res.alternates);
     CHECK(res.s_max <= (phi_star + slack) * (1 + tol<S>(1e-9, 2e-3)));
     CHECK(res.s_min >= (phi_star - slack) * (1 - tol<S>(1e-9, 2e-3)));
