@@ -7,6 +7,7 @@
 /// docs/hysteresis.md.
 
 #include "magctl/sim/closed_loop.hpp"
+#include "magctl/sim/dead_zone_pi.hpp"
 #include "magctl/sim/jiles_atherton.hpp"
 #include "magctl/sim/metrics.hpp"
 #include "magctl/sim/noise.hpp"
