@@ -21,6 +21,7 @@
 
 #include "../common/output_file.hpp"
 #include "../rig/exec_rig.hpp"
+#include "hardware_rigs.hpp"
 #include "sim_rig.hpp"
 
 namespace magctl::commission::tool {
@@ -75,10 +76,15 @@ struct Failure {
     }
     return std::move(*rig);
   }
-  if (kind == "dt2823" || kind == "comedi") {
-    fail = {exit_usage, "--rig " + spec + ": the " + kind +
-                            " backend is not built into this program yet (use dt2823-track for the board; docs/commissioning.md)"};
-    return nullptr;
+  if (kind == "dt2823" || kind == "comedi") {  // hardware_rigs.hpp: TARGET[@RATE][,um_per_v=G][,limit_v=L][,timeouts=N]
+    auto rig = kind == "dt2823" ? open_dt2823_rig(arg) : open_comedi_rig(arg);
+    if (!rig) {
+      const auto code = rig.error().code;
+      const bool usage = code == ErrorCode::parse_error || code == ErrorCode::invalid_argument;
+      fail = {usage ? exit_usage : exit_rig_fault, "--rig " + spec + ": " + std::string(rig.error().what())};
+      return nullptr;
+    }
+    return std::move(*rig);
   }
   fail = {exit_usage, "--rig " + spec + ": expected sim:FILE.json, exec:COMMAND, dt2823:BASE or comedi:/dev/comediN"};
   return nullptr;
