@@ -27,7 +27,7 @@
 ///
 /// | what happens                                  | what `apply` returns                          |
 /// |-----------------------------------------------|-----------------------------------------------|
-/// | the A/D times out (the sensor does not answer)| NaN for that sample (a fault flag, not an error); the count in `sensor_timeouts()` |
+/// | the A/D times out (the sensor does not answer)| NaN for that sample (a fault flag, not an error); the count in `sensor_timeouts()`; the DT2823's A/D set up again, so the late conversion does not overrun the next |
 /// | `timeouts` timeouts in a row                  | Error naming the sample; 0 V commanded         |
 /// | the board vanishes (reads 0xFFFF), an error bit, stuck A/D bits, a D/A that is not ready | Error naming the sample and the register; 0 V commanded |
 /// | the period already over when the D/A is written (an overrun) | the sample as usual, not sleeping; counted in `overruns()`, reported on destruction; the grid restarts at that instant so no later period is shortened to catch up |
@@ -39,6 +39,7 @@
 /// on the simulated board (examples/dt2823/simulated_board.hpp), with pacing on or off.
 /// Without port I/O (no ioperm: not root, a container, not x86 Linux) `dt2823:` refuses with
 /// the reason; without comedilib, `comedi:` says it was not built in.
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdint>
