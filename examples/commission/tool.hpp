@@ -161,9 +161,10 @@ struct Failure {
   static constexpr const char* names[] = {"sine", "two_sine", "square", "triangle", "chirp", "prbs", "multisine"};
   out.signal.label = std::string(names[static_cast<int>(r.type)]) + " " + what +
                      (r.offset_um != 0 ? " about " + sim_tool::detail::show(r.offset_um) + " um" : "");
-  // Its range: two fundamental periods, or 4 s, at most 10^6 samples.
+  // Its range: two fundamental periods, or 4 s, at most 2·10^5 samples (a multisine of very
+  // low tones is bounded by the sum of its amplitudes, which the sampled range never exceeds).
   const double span_s = out.signal.fundamental_hz > 0 ? 2 / out.signal.fundamental_hz : 4;
-  const auto n = static_cast<std::int64_t>(std::min(1e6, std::ceil(span_s * fs)));
+  const auto n = static_cast<std::int64_t>(std::min(2e5, std::ceil(span_s * fs)));
   out.signal.reset();
   out.min = std::numeric_limits<double>::infinity();
   out.max = -out.min;
@@ -173,6 +174,17 @@ struct Failure {
     out.max = std::max(out.max, v);
   }
   out.signal.reset();
+  if (span_s * fs > 2e5) {
+    // Not sampled over two periods: the bound of the waveform instead (what feasibility needs).
+    double peak = r.amplitude_um;
+    if (r.type == T::two_sine) peak = std::abs(r.amplitude_um) + std::abs(r.a2_um);
+    if (r.type == T::multisine) {
+      peak = 0;
+      for (double a : r.amplitudes_um) peak += std::abs(a);
+    }
+    out.min = std::min(out.min, r.offset_um - peak);
+    out.max = std::max(out.max, r.offset_um + peak);
+  }
   return out;
 }
 

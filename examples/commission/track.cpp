@@ -124,12 +124,12 @@ int run(int argc, char** argv) {
     std::cerr << "magctl-track: " << controller_path << ": " << params.error().what() << "\n";
     return t::exit_usage;
   }
-  auto made = DeployedController::make(*params);
+  auto made = DeployedController::make_unique(*params);
   if (!made) {
     std::cerr << "magctl-track: " << controller_path << ": " << made.error().what() << "\n";
     return t::exit_usage;
   }
-  auto controller = std::make_unique<DeployedController>(std::move(*made));
+  auto& controller = *made;
   Session session(*rig);
   const auto samples = static_cast<std::int64_t>(std::llround(duration * fs));
   auto rec = run_closed_loop(session, "track", *controller, ref->signal, std::max<std::int64_t>(samples, 1));

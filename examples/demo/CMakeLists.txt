@@ -6,6 +6,13 @@ endif()
 
 add_executable(magctl-demo demo.cpp)
 target_link_libraries(magctl-demo PRIVATE magctl::nlopt magctl_warnings)
+# The commissioning section (commissioned.cpp: the procedure of examples/commission on the
+# simulated rig), with magctl-sim's plant builder and the io layer.
+if(TARGET magctl::io)  # magctl_sim_fit: examples/sim's object library (resolved at generation)
+  target_sources(magctl-demo PRIVATE commissioned.cpp)
+  target_link_libraries(magctl-demo PRIVATE magctl_sim_fit magctl::io)
+  target_compile_definitions(magctl-demo PRIVATE MAGCTL_DEMO_COMMISSIONING=1)
+endif()
 
 # Not under the sanitizers: at -O0 with ASan the quick demo takes minutes, and every part it runs
 # has its own tests there.

@@ -2,6 +2,9 @@
 //
 //   magctl-demo [--out DIR] [--budget N] [--no-plot] [--quick]
 //
+// 0. commission the simulated actuator as any actuator is commissioned (magctl-commission's
+//    procedure, docs/commissioning.md) and track 15/20/30 um with the written controller file;
+//    then the thesis's experiment step by step, by hand:
 // 1. excite the simulated Jiles–Atherton actuator with the thesis's two-sine input, record (u, y)
 //    with sensor noise and a 16-bit A/D;
 // 2. identify the linear model from the record (output error, the thesis's structure) and print
@@ -28,6 +31,9 @@
 #include <vector>
 
 #include "experiment.hpp"
+#if defined(MAGCTL_DEMO_COMMISSIONING)
+#include "commissioned.hpp"
+#endif
 
 namespace {
 
@@ -159,6 +165,11 @@ int main(int argc, char** argv) {
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     std::fprintf(stderr, "[%5.1f s] %s\n", s, what);
   };
+
+#if defined(MAGCTL_DEMO_COMMISSIONING)
+  // ---- 0. The actuator commissioned with one call (docs/commissioning.md) --------------------
+  if (demo::run_commissioning(out.string()) != 0) return 1;
+#endif
 
   // ---- 1. Excitation ----------------------------------------------------------------------
   progress("1. exciting the Jiles-Atherton actuator with the thesis's two-sine input (2 s)");

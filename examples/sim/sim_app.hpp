@@ -60,6 +60,7 @@
 #include "magctl/model/state_space.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
+#include "magctl/core/timing.hpp"
 #include "magctl/sim/closed_loop.hpp"
 #include "magctl/sim/jiles_atherton.hpp"
 #include "magctl/sim/metrics.hpp"
@@ -735,7 +736,7 @@ struct SimRecording {
   if (!c.model_based) return 0;
   const bool linear = s.plant.type == PlantType::preset || s.plant.type == PlantType::transfer_function ||
                       s.plant.type == PlantType::state_space;
-  return std::min(max_preview_samples, c.horizon + s.delay_samples + (linear ? 1 : 0));
+  return std::min(max_preview_samples, required_preview(c.horizon, s.delay_samples + (linear ? 1 : 0)));
 }
 
 [[nodiscard]] inline Result<sim::LoopOptions<S>> loop_options(const Scenario& s, int preview) {

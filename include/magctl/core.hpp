@@ -6,4 +6,5 @@
 #include "magctl/core/math.hpp"
 #include "magctl/core/spectral.hpp"
 #include "magctl/core/status.hpp"
+#include "magctl/core/timing.hpp"
 #include "magctl/core/types.hpp"

@@ -369,6 +369,77 @@ struct FeedbackDesign {
   return g / (1.0 + g * feedback_response(kp, ki, w));
 }
 
+/// The model's measured relative error δ(ω) = |Ĝ(ω)/G(ω) − 1| + 2 σ_Ĝ/|Ĝ|, Ĝ the empirical
+/// response of a record (Welch: Hann segments of 512 samples, half overlap; Bendat & Piersol,
+/// Random Data, 4th ed. 2010, §9.2: the estimate's relative standard error
+/// √((1 − γ²)/(2 n γ²)), γ² the coherence, n the segments), on `bins` + 1 angles in [0, π].
+/// The memory's check treats it as multiplicative uncertainty: G (1 + Δ), |Δ| ≤ δ(ω).
+struct Uncertainty {
+  std::vector<double> delta;  ///< at ω_i = π i / bins
+
+  [[nodiscard]] double at(double w) const noexcept {
+    if (delta.empty()) return 0;
+    const double x = w / std::numbers::pi * static_cast<double>(delta.size() - 1);
+    const auto i = static_cast<std::size_t>(std::clamp(x, 0.0, static_cast<double>(delta.size() - 1)));
+    const std::size_t j = std::min(i + 1, delta.size() - 1);
+    const double f = std::clamp(x - static_cast<double>(i), 0.0, 1.0);
+    return (1 - f) * delta[i] + f * delta[j];
+  }
+};
+
+[[nodiscard]] inline Uncertainty model_uncertainty(const LinearModel& m, std::span<const double> u_in,
+                                                   std::span<const double> y_in, int bins = 128) {
+  Uncertainty out;
+  std::vector<double> y(y_in.begin(), y_in.end());
+  detail::fill_gaps(y);
+  const std::size_t len = 512, hop = 256;
+  if (u_in.size() < 2 * len) return out;
+  double um = 0, ym = 0;
+  for (std::size_t k = 0; k < u_in.size(); ++k) {
+    um += u_in[k];
+    ym += y[k];
+  }
+  um /= static_cast<double>(u_in.size());
+  ym /= static_cast<double>(u_in.size());
+  std::vector<double> win(len);
+  for (std::size_t i = 0; i < len; ++i) win[i] = 0.5 - 0.5 * std::cos(2 * std::numbers::pi * static_cast<double>(i) / len);
+  std::vector<double> suu(static_cast<std::size_t>(bins + 1), 0.0), syy = suu;
+  std::vector<cplx> syu(static_cast<std::size_t>(bins + 1), 0.0);
+  int segments = 0;
+  std::vector<cplx> rot(len);
+  for (std::size_t start = 0; start + len <= u_in.size(); start += hop, ++segments)
+    for (int b = 0; b <= bins; ++b) {
+      const double w = std::numbers::pi * b / bins;
+      cplx fu = 0, fy = 0, z = 1;
+      const cplx step = std::polar(1.0, -w);
+      for (std::size_t i = 0; i < len; ++i, z *= step) {
+        fu += win[i] * (u_in[start + i] - um) * z;
+        fy += win[i] * (y[start + i] - ym) * z;
+      }
+      const auto bi = static_cast<std::size_t>(b);
+      suu[bi] += std::norm(fu);
+      syy[bi] += std::norm(fy);
+      syu[bi] += fy * std::conj(fu);
+    }
+  out.delta.resize(static_cast<std::size_t>(bins + 1));
+  for (int b = 0; b <= bins; ++b) {
+    const auto bi = static_cast<std::size_t>(b);
+    const double w = std::numbers::pi * b / bins;
+    const cplx gm = m.response(std::max(w, 1e-6));
+    if (!(suu[bi] > 0) || !(syy[bi] > 0) || std::abs(gm) == 0) {
+      out.delta[bi] = 1e9;
+      continue;
+    }
+    const cplx ge = syu[bi] / suu[bi];
+    const double coh = std::min(1.0, std::norm(syu[bi]) / (suu[bi] * syy[bi]));
+    const double rel_se = coh > 0 ? std::sqrt((1 - coh) / (2.0 * segments * coh)) : 1e9;
+    out.delta[bi] = std::abs(ge / gm - 1.0) + 2 * rel_se;
+  }
+  // DC: the window's leakage makes bin 0 unreliable; take bin 1's.
+  if (out.delta.size() > 1) out.delta[0] = out.delta[1];
+  return out;
+}
+
 struct MemoryDesign {
   bool ok = false;
   double cutoff = 0;        ///< ω_c, rad/sample
@@ -382,16 +453,17 @@ struct MemoryDesign {
 };
 
 /// max_ω |Q (1 − e^{jωm} L P)| for one perturbation.
+/// With `unc`: |Q| (|1 − z^m L P| + |z^m L P| δ(ω)), the bound over every G (1 + Δ), |Δ| ≤ δ.
 [[nodiscard]] inline double small_gain(const LinearModel& m, double kp, double ki, const Perturbation& p,
                                        const std::vector<double>& filter, int lead, const std::vector<double>& q,
-                                       int grid = 1024) {
+                                       const Uncertainty* unc = nullptr, int grid = 1024) {
   double worst = 0;
   for (int i = 0; i <= grid; ++i) {
     const double w = std::numbers::pi * i / grid;
     cplx l = 0;
     for (std::size_t t = 0; t < filter.size(); ++t) l += filter[t] * std::polar(1.0, -w * static_cast<double>(t));
-    const cplx v = q_response(q, w) * (1.0 - std::polar(1.0, w * lead) * l * learning_path(m, kp, ki, p, w));
-    const double a = std::abs(v);
+    const cplx lp = std::polar(1.0, w * lead) * l * learning_path(m, kp, ki, p, w);
+    const double a = std::abs(q_response(q, w)) * (std::abs(1.0 - lp) + (unc ? std::abs(lp) * unc->at(w) : 0.0));
     if (!std::isfinite(a)) return std::numeric_limits<double>::infinity();
     worst = std::max(worst, a);
   }
@@ -403,13 +475,15 @@ struct MemoryDesign {
 /// `others`: models identified from other records of the same rig (another excitation level):
 /// the check holds for each of them too, at delay +0 and +1 — the measured model uncertainty.
 [[nodiscard]] inline MemoryDesign design_memory(const LinearModel& m, double kp, double ki, int max_lead,
-                                                const std::vector<LinearModel>& others = {}, int taps = 32,
-                                                int q_half = 16, double margin = 0.03) {
+                                                const std::vector<LinearModel>& others = {},
+                                                const Uncertainty* unc = nullptr, int taps = 32, int q_half = 16,
+                                                double margin = 0.03) {
   MemoryDesign best;
   const double ladder[] = {0.5, 0.45, 0.4, 0.36, 0.32, 0.28, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
   const double gains[] = {0.8, 0.6, 0.45, 0.33, 0.25};
-  // The memory's set adds 1.5 samples of delay at nominal gain: one for the loop's, half a sample
-  // for the phase the model misses near the cutoff (a resonance the ARX fit flattens).
+  // The set adds 1.5 samples of delay at nominal gain: one for the loop's, half a sample for the
+  // phase a model misses near the cutoff (a resonance the ARX fit flattens; the hysteresis's
+  // amplitude-dependent phase); every member carries the measured uncertainty as well.
   auto set = robust_set();
   set.push_back({1, 1.5});
   max_lead = std::clamp(max_lead, 0, 64);
@@ -460,7 +534,7 @@ struct MemoryDesign {
       std::vector<double> l = best_l;
       for (auto& c : l) c *= kr;
       double worst = 0;
-      for (const auto& p : set) worst = std::max(worst, small_gain(m, kp, ki, p, l, best_m, q));
+      for (const auto& p : set) worst = std::max(worst, small_gain(m, kp, ki, p, l, best_m, q, unc));
       for (const auto& o : others)
         for (double d : {0.0, 1.0}) worst = std::max(worst, small_gain(o, kp, ki, Perturbation{1, d}, l, best_m, q));
       if (worst <= 1 - margin) {

@@ -63,6 +63,7 @@ struct Commissioning {
   std::vector<Identification> identifications;
   std::size_t chosen_level = 0;
   FeedbackDesign feedback;
+  Uncertainty uncertainty;  ///< the design model against its record's empirical response
   MemoryDesign memory;
   DeployedParams params{};
   std::vector<VerificationResult> verification;
@@ -156,8 +157,9 @@ inline std::string fmt(double v, int digits = 4) {
     return make_error(ErrorCode::rank_deficient, "commission: the stroke (", span, " ", c.rig.y_unit.c_str(),
                       ") is not above the noise (sigma ", c.noise.sigma, "): the command does not move the output");
 
-  // Feasibility: every reference inside the stroke with a 5 % guard band.
-  const double lo = c.stroke.span_min + 0.05 * span, hi = c.stroke.span_max - 0.05 * span;
+  // Feasibility: every reference inside the stroke with a 2 % guard band (the noise, and the
+  // branch the loop runs on near a limit).
+  const double lo = c.stroke.span_min + 0.02 * span, hi = c.stroke.span_max - 0.02 * span;
   double mean_target = 0;
   for (std::size_t i = 0; i < spec.references.size(); ++i) {
     const auto& r = spec.references[i];
@@ -168,7 +170,7 @@ inline std::string fmt(double v, int digits = 4) {
       c.outcome = Commissioning::Outcome::infeasible;
       c.infeasible = "reference " + std::to_string(i) + " (" + r.signal.label + ") spans " + detail::fmt(r.min) + " ... " +
                      detail::fmt(r.max) + " " + c.rig.y_unit + ", beyond the reachable " + detail::fmt(lo) + " ... " +
-                     detail::fmt(hi) + " " + c.rig.y_unit + " (the stroke less 5 % each end): about its centre " +
+                     detail::fmt(hi) + " " + c.rig.y_unit + " (the stroke less 2 % each end): about its centre " +
                      detail::fmt(mid) + " the amplitude can be at most " + detail::fmt(reach) + "; about the stroke's centre " +
                      detail::fmt(0.5 * (lo + hi)) + " at most " + detail::fmt(0.5 * (hi - lo));
       say("infeasible: " + c.infeasible);
@@ -221,7 +223,9 @@ inline std::string fmt(double v, int digits = 4) {
   c.feedback = design_feedback(model);
   say("feedback: " + c.feedback.note);
   const int max_lead = max_lead_for(spec, fs);
-  c.memory = design_memory(model, c.feedback.kp, 0, max_lead, others);
+  const auto& design_record = c.excitation[c.chosen_level];
+  c.uncertainty = model_uncertainty(model, design_record.u, design_record.y);
+  c.memory = design_memory(model, c.feedback.kp, 0, max_lead, others, &c.uncertainty);
   if (c.memory.ok) c.memory.cutoff_hz = c.memory.cutoff * fs / (2 * std::numbers::pi);
   say("memory: " + c.memory.note + (c.memory.ok ? " (Q cutoff " + detail::fmt(c.memory.cutoff_hz) + " Hz)" : ""));
 
@@ -264,10 +268,9 @@ inline std::string fmt(double v, int digits = 4) {
       vp.ki = c.feedback.ki_alone;
     }
     for (int attempt = 0; attempt < 2; ++attempt) {
-      auto ctl = DeployedController::make(vp);
-      if (!ctl) return make_error(ctl.error().code, "commission: the designed controller is refused: ", ctl.error().what());
-      auto holder = std::make_unique<DeployedController>(std::move(*ctl));
-      auto rec = run_closed_loop(s, "verify_" + std::to_string(i + 1), *holder, ref,
+      auto holder = DeployedController::make_unique(vp);
+      if (!holder) return make_error(holder.error().code, "commission: the designed controller is refused: ", holder.error().what());
+      auto rec = run_closed_loop(s, "verify_" + std::to_string(i + 1), **holder, ref,
                                  static_cast<std::int64_t>(std::llround(seconds * fs)));
       if (!rec) return rec.error();
       VerificationResult v;

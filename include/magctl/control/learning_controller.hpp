@@ -63,6 +63,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <memory>
 
 #include "magctl/core/concepts.hpp"
 #include "magctl/core/error.hpp"
@@ -199,6 +200,17 @@ class LearningController {
     return c;
   }
 
+  /// The same, on the heap: the period ring of a large MaxPeriod (16384 samples: 512 KiB in
+  /// double) does not belong on a stack. Offline; the object's `step` stays heap-free.
+  [[nodiscard]] static Result<std::unique_ptr<LearningController>> make_unique(const Params& p) {
+    MAGCTL_TRY(check(p));
+    std::unique_ptr<LearningController> c(new LearningController());
+    c->params_ = p;
+    c->derive();
+    c->reset();
+    return c;
+  }
+
   /// A new period N for the next run (the stored period is cleared: call between runs).
   [[nodiscard]] Status set_period(S period) noexcept {
     Params p = params_;
@@ -307,7 +319,8 @@ class LearningController {
     const auto qa = [&](int i) { return std::abs(i) <= h ? p.q[static_cast<std::size_t>(std::abs(i))] : S(0); };
     for (int i = -h - 1; i <= h; ++i) h_[static_cast<std::size_t>(i + h + 1)] = (S(1) - fr) * qa(i) + fr * qa(i + 1);
     read_offset_ = static_cast<std::uint64_t>(n0 + h + 1);
-    whole_period_ = static_cast<std::int64_t>(std::ceil(p.period));
+    whole_period_ = static_cast<int>(std::ceil(p.period));
+    inv_whole_period_ = S(1) / static_cast<S>(whole_period_);
   }
 
   void guard(S e, S u_rc, S r, bool valid) noexcept {
@@ -316,9 +329,9 @@ class LearningController {
     acc_u_ += u_rc * u_rc;
     acc_r_ += r * r;
     if (++in_period_ < whole_period_) return;
-    const S en = acc_e_ / static_cast<S>(whole_period_);
-    const S un = acc_u_ / static_cast<S>(whole_period_);
-    const S rn = acc_r_ / static_cast<S>(whole_period_);
+    const S en = acc_e_ * inv_whole_period_;
+    const S un = acc_u_ * inv_whole_period_;
+    const S rn = acc_r_ * inv_whole_period_;
     acc_e_ = acc_u_ = acc_r_ = S(0);
     in_period_ = 0;
     ++st_.periods;
@@ -351,11 +364,12 @@ class LearningController {
   std::array<S, MaxFilter> lrev_{};
   int filter_taps_ = 1;
   std::uint64_t read_offset_ = 0;
-  std::int64_t whole_period_ = 1;
+  int whole_period_ = 1;  // int: no 64-bit integer arithmetic on a 32-bit target
+  S inv_whole_period_ = S(1);
   int hold_ = 0;
   Fault faults_ = Fault::none;
   S acc_e_ = 0, acc_u_ = 0, acc_r_ = 0, prev_e_ = 0, prev_u_ = 0, e_at_u_grow_ = 0;
-  std::int64_t in_period_ = 0;
+  int in_period_ = 0;
   int grow_e_ = 0, grow_u_ = 0;
   std::array<S, 2 * error_capacity> errors_{};
   std::array<S, 2 * capacity> ring_{};

@@ -24,11 +24,12 @@
 
 #include "magctl/control/learning_controller.hpp"
 #include "magctl/core/error.hpp"
+#include "magctl/core/timing.hpp"
 
 namespace magctl::io {
 
 inline constexpr std::string_view controller_format = "magctl-controller/1";
-inline constexpr std::string_view timing_rule = "magctl-timing/1";
+inline constexpr std::string_view timing_rule = timing_rule_name;  // core/timing.hpp
 
 /// A controller file's content (double; the firmware header converts to float).
 struct ControllerFile {
@@ -131,6 +132,11 @@ class FileReader {
   int integer(const nlohmann::json& j, const std::string& ptr, int lo, int hi) {
     if (!j.is_number_integer()) {
       fail(ptr, "must be an integer");
+      return lo;
+    }
+    if (j.is_number_unsigned() && j.get<std::uint64_t>() > static_cast<std::uint64_t>(hi)) {
+      fail(ptr, "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], not " +
+                    std::to_string(j.get<std::uint64_t>()));
       return lo;
     }
     const auto v = j.get<std::int64_t>();
