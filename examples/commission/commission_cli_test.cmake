@@ -96,26 +96,30 @@ foreach(c IN LISTS cases)
   endforeach()
 endforeach()
 
-# Beyond the stroke: exit 3 and the reachable amplitude named.
+# expect_exit(WHAT STATUS REGEX COMMAND...): the command exits STATUS and says REGEX.
+function(expect_exit what status regex)
+  run_tool(out st ${ARGN})
+  if(NOT st EQUAL ${status} OR NOT out MATCHES "${regex}")
+    message(FATAL_ERROR "${what}: expected exit ${status} and \"${regex}\", got ${st}:\n${out}")
+  endif()
+endfunction()
+
+set(header_4k "--header '{\"protocol\": \"magctl-rig/1\", \"sample_rate_hz\": 4000, \"u_min\": -4, \"u_max\": 4}'")
 file(WRITE ${WORK}/far-spec.json "{\"references\": [{\"type\": \"sine\", \"amplitude_um\": 60, \"frequency_hz\": 50}]}\n")
-run_tool(out st ${COMMISSION} --rig sim:${RIGS}/terfenol.json --spec ${WORK}/far-spec.json --out ${WORK}/far)
-if(NOT st EQUAL 3 OR NOT out MATCHES "the amplitude can be at most")
-  message(FATAL_ERROR "beyond the stroke: expected exit 3 naming the reachable amplitude, got ${st}:\n${out}")
-endif()
-# A rig that answers garbage at sample 500: exit 1, the sample named.
-run_tool(out st ${COMMISSION} --rig "exec:${MISBEHAVING} --garbage-at 500" --spec ${WORK}/terfenol-spec.json --out ${WORK}/garbage)
-if(NOT st EQUAL 1 OR NOT out MATCHES "sample 500")
-  message(FATAL_ERROR "garbage reply: expected exit 1 naming sample 500, got ${st}:\n${out}")
-endif()
-# A rig that exits mid-run while tracking: exit 1, the sample named.
-run_tool(out st ${TRACK} --rig "exec:${MISBEHAVING} --exit-at 300 --header '{\"protocol\": \"magctl-rig/1\", \"sample_rate_hz\": 4000, \"u_min\": -4, \"u_max\": 4}'" --controller ${WORK}/terfenol/controller.json
-         --reference ${WORK}/terfenol-ref1.json --duration 1)
-if(NOT st EQUAL 1 OR NOT out MATCHES "sample 300")
-  message(FATAL_ERROR "rig exits: expected exit 1 naming sample 300, got ${st}:\n${out}")
-endif()
-# An unknown key in the spec: exit 2, its pointer named.
 file(WRITE ${WORK}/bad-spec.json "{\"references\": [], \"budget\": 3}\n")
-run_tool(out st ${COMMISSION} --rig sim:${RIGS}/terfenol.json --spec ${WORK}/bad-spec.json --out ${WORK}/bad)
-if(NOT st EQUAL 2 OR NOT out MATCHES "/budget: unknown key")
-  message(FATAL_ERROR "unknown spec key: expected exit 2 naming /budget, got ${st}:\n${out}")
-endif()
+expect_exit("beyond the stroke" 3 "the amplitude can be at most"
+  ${COMMISSION} --rig sim:${RIGS}/terfenol.json --spec ${WORK}/far-spec.json --out ${WORK}/far)
+expect_exit("garbage reply" 1 "sample 500"
+  ${COMMISSION} --rig "exec:${MISBEHAVING} --garbage-at 500" --spec ${WORK}/terfenol-spec.json --out ${WORK}/garbage)
+expect_exit("rig exits while tracking" 1 "sample 300"
+  ${TRACK} --rig "exec:${MISBEHAVING} --exit-at 300 ${header_4k}" --controller ${WORK}/terfenol/controller.json
+  --reference ${WORK}/terfenol-ref1.json --duration 1)
+expect_exit("rig stops answering" 1 "sample 200: no reply within 0.5 s"
+  ${TRACK} --timeout 0.5 --rig "exec:${MISBEHAVING} --hang-at 200 ${header_4k}" --controller ${WORK}/terfenol/controller.json
+  --reference ${WORK}/terfenol-ref1.json --duration 1)
+expect_exit("not a rig" 1 "header"
+  ${TRACK} --rig "exec:echo hello" --controller ${WORK}/terfenol/controller.json --reference ${WORK}/terfenol-ref1.json --duration 1)
+expect_exit("rate mismatch" 2 "made for 4000 Hz"
+  ${TRACK} --rig "exec:${MISBEHAVING}" --controller ${WORK}/terfenol/controller.json --reference ${WORK}/terfenol-ref1.json --duration 1)
+expect_exit("unknown spec key" 2 "/budget: unknown key"
+  ${COMMISSION} --rig sim:${RIGS}/terfenol.json --spec ${WORK}/bad-spec.json --out ${WORK}/bad)
