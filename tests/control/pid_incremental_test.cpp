@@ -4,6 +4,7 @@
 #include <limits>
 #include <random>
 #include <string_view>
+#include <type_traits>
 
 #include "magctl/control/pid.hpp"
 #include "magctl/control/pid_incremental.hpp"
@@ -210,4 +211,27 @@ TEMPLATE_TEST_CASE("IncrementalPid refuses invalid parameters, naming them", "[c
     CHECK(mentions(made.error(), "IncrementalPid: "));
     CHECK(mentions(made.error(), c.name));
   }
+}
+
+TEMPLATE_TEST_CASE("IncrementalPid: coefficients that overflow are refused; samples outside measurement_range held out",
+                   "[control][pid_incremental]", float, double) {
+  using S = TestType;
+  const S big = std::is_same_v<S, float> ? S(1e30) : static_cast<S>(1e308);
+  IncrementalPidParams<S> p{.kp = 1, .ki = 1, .kd = big, .sample_time = S(1e-4)};
+  auto r = IncrementalPid<S>::make(p);
+  REQUIRE_FALSE(r.ok());
+  INFO(r.error().what());
+  CHECK(mentions(r.error(), "kd = "));
+  CHECK(mentions(r.error(), "overflow"));
+  p.kd = S(0.001);
+  p.measurement_range = {S(-100), S(100)};
+  auto pid = IncrementalPid<S>::make(p).value();
+  (void)pid.step(S(1), S(0));
+  const S held = pid.output();
+  const auto state = pid.state();
+  CHECK(pid.step(S(1), S(-1e12)) == held);
+  CHECK(pid.faults() == Fault::out_of_range);
+  CHECK(pid.state().e1 == state.e1);
+  CHECK(pid.step(S(1), std::numeric_limits<S>::infinity()) == held);
+  CHECK(has(pid.faults(), Fault::non_finite_input));
 }

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "magctl/control/pid.hpp"
@@ -491,4 +492,51 @@ TEMPLATE_TEST_CASE("Pid propose evaluates the next request without changing anyt
   CHECK(std::isnan(pid.propose(std::numeric_limits<S>::quiet_NaN(), S(0))));
   REQUIRE(pid.set_manual(S(1.5)).ok());
   CHECK(pid.propose(S(0), S(0)) == S(1.5));
+}
+
+TEMPLATE_TEST_CASE("Pid: coefficients that overflow are refused; samples outside measurement_range are held out",
+                   "[control][pid]", float, double) {
+  using S = TestType;
+  const S big = std::is_same_v<S, float> ? S(1e30) : static_cast<S>(1e308);
+  SECTION("kd = 1e308 (today: 0 V on every sample), kp, ki alike") {
+    for (int which = 0; which < 3; ++which) {
+      PidParams<S> p{.kp = 1, .ki = 1, .kd = S(0.001), .sample_time = S(1e-4)};
+      (which == 0 ? p.kd : which == 1 ? p.kp : p.ki) = big;
+      const auto r = Pid<S>::make(p);
+      REQUIRE_FALSE(r.ok());
+      INFO(r.error().what());
+      CHECK(mentions(r.error(), which == 0 ? "kd = " : which == 1 ? "kp = " : "ki = "));
+      CHECK(mentions(r.error(), "overflow"));
+    }
+    PidParams<S> p{.kp = 1, .sample_time = S(1e-4)};
+    p.measurement_range = {S(1), S(-1)};
+    const auto r = Pid<S>::make(p);
+    REQUIRE_FALSE(r.ok());
+    CHECK(mentions(r.error(), "measurement_range"));
+  }
+  SECTION("an r or y outside the range: out_of_range, output and state held; NaN: non_finite_input") {
+    const PidParams<S> base{.kp = S(0.5), .ki = 20, .sample_time = S(0.01), .limits = {S(-4), S(4)},
+                            .measurement_range = {S(-100), S(100)}};
+    auto pid = Pid<S>::make(base).value();
+    auto twin = pid;  // never sees the glitches
+    for (int k = 0; k < 50; ++k) {
+      const S r = S(std::sin(0.2 * k)), y = S(0.3 * std::sin(0.2 * k - 0.4));
+      const S u = pid.step(r, y);
+      CHECK(u == twin.step(r, y));
+      if (k % 10 == 5) {
+        const S held = pid.output();
+        const auto state = pid.state().integral;
+        CHECK(pid.step(r, S(1e3)) == held);
+        CHECK(pid.faults() == Fault::out_of_range);
+        CHECK(pid.step(S(-1e8), y) == held);
+        CHECK(pid.faults() == Fault::out_of_range);
+        CHECK(pid.step(r, std::numeric_limits<S>::quiet_NaN()) == held);
+        CHECK(has(pid.faults(), Fault::non_finite_input));
+        CHECK(pid.state().integral == state);
+      }
+    }
+    // At the range's edge a sample is accepted.
+    (void)pid.step(S(100), S(-100));
+    CHECK_FALSE(has(pid.faults(), Fault::out_of_range));
+  }
 }

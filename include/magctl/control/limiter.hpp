@@ -38,6 +38,53 @@
 
 namespace magctl {
 
+/// The largest magnitude a parameter or a sample may have where it is multiplied by another:
+/// 2^(max_exponent/2), the square root of the largest finite S rounded down to a power of two
+/// (2^512 ≈ 1.3e154 in double, 2^64 ≈ 1.8e19 in float), so that the product of two such
+/// magnitudes stays finite. Factories refuse gains beyond it; the measurement gate below holds
+/// out samples beyond it even when no range is given.
+template <Scalar S>
+[[nodiscard]] constexpr S safe_magnitude() noexcept {
+  S x = S(1);
+  for (int i = 0; i < std::numeric_limits<S>::max_exponent / 2; ++i) x *= S(2);
+  return x;
+}
+
+/// The measurement range of a controller: a sample of r or y outside [lo, hi] (a sensor's or a
+/// converter's full scale) is held out of the state like a non-finite one and flagged
+/// `Fault::out_of_range` (`Fault::non_finite_input` when it is NaN or inf). ±inf (the default)
+/// holds out only non-finite samples and those beyond `safe_magnitude` (which no sensor
+/// produces and which would overflow the state). One compare pair per sample.
+template <Scalar S>
+class MeasurementGate {
+ public:
+  /// Refuses NaN bounds and lo > hi; bounds beyond ±safe_magnitude are taken as ±safe_magnitude.
+  [[nodiscard]] static Result<MeasurementGate> make(Limits<S> range, std::string_view who) noexcept {
+    if (range.lo != range.lo || range.hi != range.hi || !(range.lo <= range.hi))
+      return make_error(ErrorCode::invalid_argument, who, ": measurement_range [", range.lo, ", ", range.hi,
+                        "] must have lo <= hi");
+    constexpr S cap = safe_magnitude<S>();
+    if (range.hi < -cap || range.lo > cap)
+      return make_error(ErrorCode::invalid_argument, who, ": measurement_range [", range.lo, ", ", range.hi,
+                        "] admits no sample of magnitude <= ", cap);
+    return MeasurementGate(Limits<S>{range.lo < -cap ? -cap : range.lo, range.hi > cap ? cap : range.hi});
+  }
+  MeasurementGate() noexcept : range_{-safe_magnitude<S>(), safe_magnitude<S>()} {}
+
+  /// True if `x` is a usable sample (false for NaN, inf and anything outside the range).
+  [[nodiscard, gnu::always_inline]] bool accepts(S x) const noexcept { return range_.lo <= x && x <= range_.hi; }
+  /// The flag for a sample `accepts` refused.
+  [[nodiscard]] static Fault flag(S x) noexcept { return is_finite(x) ? Fault::out_of_range : Fault::non_finite_input; }
+  /// The bounds in use (the given range capped at ±safe_magnitude).
+  [[nodiscard]] const Limits<S>& range() const noexcept { return range_; }
+  /// hi − lo: the largest error |r − y| two accepted samples can make.
+  [[nodiscard]] S span() const noexcept { return range_.hi - range_.lo; }
+
+ private:
+  explicit MeasurementGate(Limits<S> range) noexcept : range_(range) {}
+  Limits<S> range_;
+};
+
 /// The rules of `OutputLimiter::make`, for components that take limits among their own
 /// parameters and name them in their own words (`who`: the component, then the parameters).
 template <Scalar S>

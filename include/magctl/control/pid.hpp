@@ -59,12 +59,18 @@
 /// backward/trapezoidal integral act on the current sample). State: I, D, e(k−1), e_d(k−1),
 /// last inputs, last output. `step` is O(1) (about a dozen multiply-adds), noexcept, no heap.
 /// A non-finite r, y or u_ff (or an overflowed sum) holds the last output, raises
-/// `Fault::non_finite_input` and leaves the state untouched; the next finite sample resumes.
+/// `Fault::non_finite_input` and leaves the state untouched; an r or y outside
+/// `measurement_range` (the sensor's full scale) does the same with `Fault::out_of_range`; the
+/// next accepted sample resumes. `make` refuses gains whose coefficients (kp, ki T,
+/// 2 kd/(2Tf + T)) exceed `safe_magnitude` (control/limiter.hpp): kd = 1e308 would hold the
+/// output at 0 on every sample.
 ///
 /// Composites (control/error_feedback.hpp) call `step(r, y, u_ff, limiter)`: the same sample
 /// limited by their limiter instead of the own limits, so that anti-windup sees the output
 /// really applied. `propose(r, y, u_ff)` evaluates v without changing anything.
 
+#include <cmath>
+#include <concepts>
 #include <cstdint>
 #include <limits>
 #include <string_view>
@@ -117,6 +123,9 @@ struct PidParams {
   S kt = 0;            ///< back-calculation tracking gain [1/s], 0 < kt ≤ 1/T with AntiWindup::back_calculation
   Limits<S> limits{};  ///< output amplitude limits (±inf: none)
   S max_rate = std::numeric_limits<S>::infinity();  ///< largest output change per sample, > 0
+  /// The sensor's full scale (units of y): an r or y outside it is held out like a non-finite
+  /// one (`Fault::out_of_range`); ±inf: only non-finite ones (and beyond `safe_magnitude`).
+  Limits<S> measurement_range{};
 };
 
 /// The state of a `Pid`, visible for logging; `reset` restores it.
@@ -135,7 +144,29 @@ namespace detail {
 template <Scalar S>
 struct PidCoeffs {
   S kp, b, c, ci0, ci1, ad, bd, kt_t, tf;
+  MeasurementGate<S> gate;
 };
+
+/// What a PID asks `limiter` for on a sample it holds out: the last output where the limiter
+/// has one (no flag of its own), NaN otherwise (which any limiter holds).
+template <Scalar S, class Limiter>
+[[nodiscard]] inline S held_request(const Limiter& limiter) noexcept {
+  if constexpr (requires { { limiter.output() } -> std::convertible_to<S>; }) {
+    return S(limiter.output());
+  } else {
+    return std::numeric_limits<S>::quiet_NaN();
+  }
+}
+
+/// Refuses a derived coefficient beyond `safe_magnitude` (`what` names it and its formula):
+/// times an error it would overflow, and the output would be held on every sample.
+template <Scalar S>
+[[nodiscard]] Status pid_require_coefficient(std::string_view who, std::string_view gain, S gain_value,
+                                             std::string_view what, S value) noexcept {
+  if (std::abs(value) <= safe_magnitude<S>()) return {};
+  return make_error(ErrorCode::invalid_argument, who, ": ", gain, " = ", gain_value, " gives ", what, " = ", value,
+                    " beyond ", safe_magnitude<S>(), " (a gain times an error would overflow)");
+}
 
 template <Scalar S>
 [[nodiscard]] Status pid_require_nonnegative(std::string_view who, std::string_view name, S value) noexcept {
@@ -204,6 +235,12 @@ template <Scalar S, AntiWindup AW>
   k.bd = S(2) * p.kd / (S(2) * tf_eff + t);
   k.kt_t = AW == AntiWindup::back_calculation ? p.kt * t : S(0);
   k.tf = tf;
+  MAGCTL_TRY(pid_require_coefficient(who, "kp", p.kp, "kp", k.kp));
+  MAGCTL_TRY(pid_require_coefficient(who, "ki", p.ki, "the integral weight ki T", kit));
+  MAGCTL_TRY(pid_require_coefficient(who, "kd", p.kd, "the derivative weight 2 kd/(2 Tf + T)", k.bd));
+  auto gate = MeasurementGate<S>::make(p.measurement_range, who);
+  if (!gate) return gate.error();
+  k.gate = *gate;
   return k;
 }
 
@@ -245,14 +282,15 @@ class Pid {
     const S v = (p + di + d + feedforward) + st_.integral;
     // Every input reaches v through an add or a multiply, so a NaN or inf anywhere (and any
     // overflow) shows up in v: one check guards the state.
-    const bool valid = is_finite(v);
-    law_faults_ = valid ? Fault::none : Fault::non_finite_input;
+    // ... and r, y outside the measurement range are held out the same way.
+    const bool valid = is_finite(v) && k_.gate.accepts(r) && k_.gate.accepts(y);
+    law_faults_ = valid ? Fault::none : rejected(v, r, y);
     if (manual_.manual()) {
       const S u = limiter.apply(manual_.output);
       if (valid) commit(u - p - d - feedforward, d, e, ed, r, y);  // I tracks the applied u
       return u;
     }
-    const S u = limiter.apply(v);  // a non-finite v is held out by the limiter
+    const S u = limiter.apply(valid ? v : detail::held_request<S>(limiter));  // held: the last output
     if (!valid) return u;
     S integral = st_.integral + di;
     if constexpr (AW == AntiWindup::clamping) {
@@ -320,6 +358,14 @@ class Pid {
   [[nodiscard]] S filter_time_constant() const noexcept { return k_.tf; }
 
  private:
+  /// The flags of a sample `step` held out.
+  [[nodiscard]] Fault rejected(S v, S r, S y) const noexcept {
+    Fault f = is_finite(v) ? Fault::none : Fault::non_finite_input;
+    if (!k_.gate.accepts(r)) f |= MeasurementGate<S>::flag(r);
+    if (!k_.gate.accepts(y)) f |= MeasurementGate<S>::flag(y);
+    return f;
+  }
+
   void commit(S integral, S d, S e, S ed, S r, S y) noexcept {
     if (!is_finite(integral)) {  // I + ΔI overflowed although v did not
       law_faults_ = Fault::non_finite_input;

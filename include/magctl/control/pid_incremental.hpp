@@ -27,7 +27,9 @@
 /// Inputs r(k), y(k), u_ff(k); output u(k), direct feedthrough (K0). State: u(k−1), e(k−1),
 /// e(k−2), u_ff(k−1). `step` is O(1) (four multiply-adds and the limiter), noexcept, no heap.
 /// A non-finite input (or an overflowed increment) holds the last output, raises
-/// `Fault::non_finite_input` and leaves the state untouched. Gain changes are bumpless by
+/// `Fault::non_finite_input` and leaves the state untouched; an r or y outside
+/// `measurement_range` does the same with `Fault::out_of_range`. `make` refuses gains whose
+/// coefficients exceed `safe_magnitude` (control/limiter.hpp). Gain changes are bumpless by
 /// construction (Kp multiplies only the change of the error). Manual mode outputs the
 /// operator's value and keeps the error history running, so `set_auto` is bumpless too.
 /// Composites call `step(r, y, u_ff, limiter)` as in control/pid.hpp.
@@ -52,6 +54,9 @@ struct IncrementalPidParams {
   S sample_time = 0;   ///< T > 0 [s]
   Limits<S> limits{};  ///< output amplitude limits (±inf: none)
   S max_rate = std::numeric_limits<S>::infinity();  ///< largest output change per sample, > 0
+  /// The sensor's full scale (units of y): an r or y outside it is held out like a non-finite
+  /// one (`Fault::out_of_range`); ±inf: only non-finite ones (and beyond `safe_magnitude`).
+  Limits<S> measurement_range{};
 };
 
 /// The state of an `IncrementalPid`, visible for logging.
@@ -85,9 +90,10 @@ class IncrementalPid {
   [[nodiscard, gnu::always_inline]] S step(S r, S y, S feedforward, Limiter& limiter) noexcept {
     const S e = r - y;
     const S v = st_.u_prev + k0_ * e + k1_ * st_.e1 + k2_ * st_.e2 + (feedforward - st_.ff_prev);
-    const bool valid = is_finite(v);  // NaN/inf in any input, or an overflow, reaches v
-    law_faults_ = valid ? Fault::none : Fault::non_finite_input;
-    const S u = limiter.apply(manual_.manual() ? manual_.output : v);  // non-finite v: held
+    // NaN/inf in any input, or an overflow, reaches v; r, y outside the range are held out too.
+    const bool valid = is_finite(v) && gate_.accepts(r) && gate_.accepts(y);
+    law_faults_ = valid ? Fault::none : rejected(v, r, y);
+    const S u = limiter.apply(manual_.manual() ? manual_.output : valid ? v : detail::held_request<S>(limiter));
     if (valid) {
       st_ = State{u, e, st_.e1, feedforward};
     } else {
@@ -108,6 +114,7 @@ class IncrementalPid {
   [[nodiscard]] Status set_params(const Params& params) noexcept {
     MAGCTL_TRY(validate(params));
     params_ = params;
+    gate_ = MeasurementGate<S>::make(params.measurement_range, "IncrementalPid").value();
     set_coefficients();
     limiter_ = OutputLimiter<S>::make(params.limits, params.max_rate).value();
     limiter_.reset(st_.u_prev);  // u(k−1) as applied (also inside a composite), clamped
@@ -145,11 +152,28 @@ class IncrementalPid {
     MAGCTL_TRY(detail::pid_require_nonnegative(who, "kd", p.kd));
     MAGCTL_TRY(detail::pid_require_sample_time(who, p.sample_time));
     MAGCTL_TRY(check_output_limits(who, "limits", "max_rate", p.limits, p.max_rate));
+    const S t = p.sample_time;
+    MAGCTL_TRY(detail::pid_require_coefficient(who, "kp", p.kp, "kp", p.kp));
+    MAGCTL_TRY(detail::pid_require_coefficient(who, "ki", p.ki, "the integral weight ki T/2", p.ki * t / S(2)));
+    MAGCTL_TRY(detail::pid_require_coefficient(who, "kd", p.kd, "the derivative weight 2 kd/T", S(2) * p.kd / t));
+    MAGCTL_TRY(detail::pid_require_coefficient(who, "kd", p.kd, "K0 = kp + ki T/2 + kd/T",
+                                               p.kp + p.ki * t / S(2) + p.kd / t));
+    auto gate = MeasurementGate<S>::make(p.measurement_range, who);
+    if (!gate) return gate.error();
     return {};
   }
 
+  /// The flags of a sample `step` held out.
+  [[nodiscard]] Fault rejected(S v, S r, S y) const noexcept {
+    Fault f = is_finite(v) ? Fault::none : Fault::non_finite_input;
+    if (!gate_.accepts(r)) f |= MeasurementGate<S>::flag(r);
+    if (!gate_.accepts(y)) f |= MeasurementGate<S>::flag(y);
+    return f;
+  }
+
   explicit IncrementalPid(const Params& params) noexcept
-      : params_(params), limiter_(OutputLimiter<S>::make(params.limits, params.max_rate).value()) {
+      : params_(params), limiter_(OutputLimiter<S>::make(params.limits, params.max_rate).value()),
+        gate_(MeasurementGate<S>::make(params.measurement_range, "IncrementalPid").value()) {
     set_coefficients();
     reset();
   }
@@ -163,6 +187,7 @@ class IncrementalPid {
 
   Params params_;
   OutputLimiter<S> limiter_;
+  MeasurementGate<S> gate_;
   S k0_ = 0, k1_ = 0, k2_ = 0;
   State st_{};
   ManualMode<S> manual_{};
