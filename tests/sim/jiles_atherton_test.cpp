@@ -305,6 +305,8 @@ TEST_CASE("JilesAtherton: make() names the parameter and the rule it breaks", "[
   };
   using P = JilesAthertonParams<double>;
   refused([](P& p) { p.saturation_magnetisation = 0; }, "saturation_magnetisation", "> 0");
+  // M_s² overflows: the strain per M² would be 0, a plant that never moves.
+  refused([](P& p) { p.saturation_magnetisation = 1e308; }, "saturation_magnetisation", "M_s^2 must be finite");
   refused([](P& p) { p.anhysteretic_shape = -1; }, "anhysteretic_shape", "> 0");
   refused([](P& p) { p.pinning = std::nan(""); }, "pinning", "finite");
   refused([](P& p) { p.reversibility = 1.5; }, "reversibility", "[0, 1]");

@@ -256,6 +256,14 @@ class JilesAthertonActuator {
     const double t = p.sample_time;
     plant.coil_decay_ = p.coil_time_constant > S(0) ? S(std::exp(-t / double(p.coil_time_constant))) : S(0);
     plant.um_per_m2_ = S(1e6 * double(p.rod_length) * 1.5 * double(p.saturation_magnetostriction) / (ms * ms));
+    // The strain is um_per_m2 M², M ≤ M_s: M_s² must be finite in S, and the coefficient must
+    // not underflow (M_s = 1e308 would give a plant that never moves).
+    const S ms2 = p.saturation_magnetisation * p.saturation_magnetisation;
+    if (!is_finite(ms2) || !is_finite(plant.um_per_m2_) || !(plant.um_per_m2_ >= std::numeric_limits<S>::min()))
+      return make_error(ErrorCode::invalid_argument, who, ": saturation_magnetisation = ", p.saturation_magnetisation,
+                        " with saturation_magnetostriction = ", p.saturation_magnetostriction, " and rod_length = ",
+                        p.rod_length, " gives M_s^2 = ", ms2, " and a strain per M^2 of ", plant.um_per_m2_,
+                        " um: M_s^2 must be finite and the strain coefficient a normal number");
     plant.inv_a_ = S(1) / p.anhysteretic_shape;
     plant.ms_over_a_ = p.saturation_magnetisation / p.anhysteretic_shape;
     plant.h_step_ = p.anhysteretic_shape / S(2);

@@ -72,6 +72,7 @@
 #include <span>
 #include <type_traits>
 
+#include "magctl/control/limiter.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/status.hpp"
@@ -160,6 +161,13 @@ template <Scalar S, int Max>
   if (std::isnan(p.domain_lo) || std::isnan(p.domain_hi) || !(p.domain_lo < p.domain_hi))
     return make_error(ErrorCode::invalid_argument, who, ": domain [", p.domain_lo, ", ", p.domain_hi,
                       "] must be a non-empty interval");
+  // The output is at most Σ|p| times the input's magnitude: beyond safe_magnitude every
+  // input would overflow it.
+  S total = std::abs(p.linear_weight);
+  for (int j = 0; j < p.operators; ++j) total += std::abs(p.weights[static_cast<std::size_t>(j)]);
+  if (!(total <= safe_magnitude<S>()))
+    return make_error(ErrorCode::invalid_argument, who, ": |linear_weight| + sum |weights| = ", total, " beyond ",
+                      safe_magnitude<S>(), " (the output would overflow)");
   return {};
 }
 
@@ -492,10 +500,11 @@ class PiActuator {
     return a;
   }
 
-  /// Holds u for one period; returns y at the end of it.
+  /// Holds u for one period; returns y at the end of it. A non-finite u, or one whose
+  /// hysteresis output overflows, holds the last output (`Fault::non_finite_input`).
   S step(S u) noexcept {
     const S h = hysteresis_.step(u);
-    faults_ = hysteresis_.faults();
+    faults_ = is_finite(h) ? hysteresis_.faults() : Fault::non_finite_input;
     if (faults_ != Fault::none) return y_;
     if (order_ == 0) {
       y_ = h;
