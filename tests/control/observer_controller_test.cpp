@@ -546,3 +546,73 @@ TEMPLATE_TEST_CASE("An observer-based controller of run-time order equals the fi
   }
   CHECK(run_time.observer().estimate().size() == 2);
 }
+
+TEMPLATE_TEST_CASE("measurement_range: a sample outside it is held out exactly like a NaN, flagged out_of_range",
+                   "[control][observer_controller]", float, double) {
+  using S = TestType;
+  const auto model = smc_test::thesis_model<S>();
+  const double phi_star = 7.56088 * 1.0 * (2 * 4000 + 20);
+  SlidingModeParams<S> layer;
+  layer.switching = {S(1), S(2 * phi_star)};
+  const auto law = SlidingModeLaw<S, 2, Saturation>::make(model, layer).value();
+  const auto obs = Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value();
+  ObserverControllerOptions ranged;
+  ranged.measurement_range = {-100, 100};
+  auto c = make_observer_controller(obs, law, smc_test::mou::command_limits<S>(), ranged).value();
+  auto twin = make_observer_controller(obs, law, smc_test::mou::command_limits<S>()).value();
+  CHECK(c.measurement_range().lo == S(-100));
+  CHECK(c.measurement_range().hi == S(100));
+  // The range bounds the surface's integral: |I| ≤ 2 · 200 / λ (λ = 10); the twin's default
+  // range (±inf, taken as ±safe_magnitude) bounds it only far beyond any error.
+  CHECK(c.law().surface().integral_bound() == Approx(40.0));
+  CHECK(twin.law().surface().integral_bound() > S(1e18));
+  auto plant = DiscretePlant<S, 2>::make(model).value();
+  auto plant_twin = plant;
+  S y = plant.output(), y_twin = y;
+  const S nan = std::numeric_limits<S>::quiet_NaN();
+  for (long k = 0; k < 1000; ++k) {
+    S r = S(reference(k)), r_twin = r, y_in = y, y_in_twin = y_twin;
+    const bool glitch_r = k == 300 || k == 301, glitch_y = k == 600 || k == 700;
+    if (glitch_r) {
+      r = k == 300 ? S(1e3) : S(-100.5);
+      r_twin = nan;
+    }
+    if (glitch_y) {
+      y_in = k == 600 ? S(-1e8) : S(1e30);
+      y_in_twin = nan;
+    }
+    const S u = c.step(r, y_in), u_twin = twin.step(r_twin, y_in_twin);
+    REQUIRE(u == u_twin);  // bit for bit: out of range is held out as a NaN is
+    CHECK(has(c.faults(), Fault::out_of_range) == (glitch_r || glitch_y));
+    CHECK(has(twin.faults(), Fault::non_finite_input) == (glitch_r || glitch_y));
+    y = plant.step(u);
+    y_twin = plant_twin.step(u_twin);
+  }
+  // A range with lo > hi, or NaN, is refused, naming it.
+  ObserverControllerOptions bad;
+  bad.measurement_range = {1, -1};
+  auto refused = make_observer_controller(obs, law, smc_test::mou::command_limits<S>(), bad);
+  REQUIRE_FALSE(refused.ok());
+  CHECK(mentions(refused.error(), "measurement_range"));
+  bad.measurement_range = {std::numeric_limits<double>::quiet_NaN(), 1};
+  CHECK_FALSE(make_observer_controller(obs, law, smc_test::mou::command_limits<S>(), bad).ok());
+}
+
+TEMPLATE_TEST_CASE("bound_states: the super-twisting integral is bounded by twice the command span",
+                   "[control][observer_controller]", float, double) {
+  using S = TestType;
+  const auto model = smc_test::thesis_model<S>();
+  SuperTwistingLawParams<S> p;
+  p.switching.k1 = S(1e-3);
+  p.switching.k2 = S(100);
+  auto c = make_observer_controller(Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value(),
+                                    SuperTwistingLaw<S, 2>::make(model, p).value(), smc_test::mou::command_limits<S>())
+               .value();
+  CHECK(c.law().twisting().integrator_bound() == S(16));  // 2 · (4 − (−4)) V
+  p.switching.integrator_limit = S(1);                     // a tighter own limit stays
+  auto tight = make_observer_controller(Obs2<S>::make(model, smc_test::fast_observer_gain(model)).value(),
+                                        SuperTwistingLaw<S, 2>::make(model, p).value(),
+                                        smc_test::mou::command_limits<S>())
+                   .value();
+  CHECK(tight.law().twisting().integrator_bound() == S(1));
+}

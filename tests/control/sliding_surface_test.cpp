@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #include "magctl/control/sliding_surface.hpp"
@@ -275,5 +276,45 @@ TEMPLATE_TEST_CASE("SlidingSurface::update_finite is update for a finite error, 
     REQUIRE(a == checked.update(e, integrate));
     REQUIRE(unchecked.integral() == checked.integral());
     REQUIRE(unchecked.error_acceleration() == checked.error_acceleration());
+  }
+}
+
+TEMPLATE_TEST_CASE("SlidingSurface refuses a lambda whose powers overflow, and bounds the integral on request",
+                   "[control][sliding_surface]", float, double) {
+  using S = TestType;
+  SECTION("lambda = 1e200 (double) / 1e20 (float): lambda^2 beyond safe_magnitude") {
+    SlidingSurfaceParams<S> p;
+    p.lambda = std::is_same_v<S, float> ? S(1e20) : static_cast<S>(1e200);
+    const auto r = SlidingSurface<S>::make(p);
+    REQUIRE_FALSE(r.ok());
+    INFO(r.error().what());
+    CHECK(mentions(r.error(), "lambda"));
+    CHECK(mentions(r.error(), "overflow"));
+    p.lambda = std::is_same_v<S, float> ? S(1e6) : S(1e6);  // λ = 10⁶ at T = 2.5·10⁻⁴ (λT = 250): accepted
+    CHECK(SlidingSurface<S>::make(p).ok());
+  }
+  SECTION("bound_integral: |I| <= (w_0/w_I) e_max = 2 e_max / lambda, reached and held, then free again") {
+    auto s = SlidingSurface<S>::make({.lambda = S(10), .sample_time = S(0.01)}).value();
+    CHECK(s.integral_bound() == std::numeric_limits<S>::infinity());
+    REQUIRE(s.bound_integral(S(5)).ok());
+    CHECK(s.integral_bound() == Approx(1.0));  // 2 · 5 / 10
+    CHECK_FALSE(s.bound_integral(S(0)).ok());
+    CHECK_FALSE(s.bound_integral(std::numeric_limits<S>::quiet_NaN()).ok());
+    for (int k = 0; k < 1000; ++k) (void)s.update_finite(S(50), true);  // a glitch held for 10 s
+    CHECK(s.integral() == S(1));
+    // Unclamped, I would be 0.5 · 999 ≈ 500: 500 times what any error up to e_max can offset.
+    // Back from the bound at once: T/2 (−50 + 50) = 0, then T/2 (−50 − 50) = −0.5.
+    (void)s.update_finite(S(-50), true);
+    CHECK(s.integral() == S(1));
+    (void)s.update_finite(S(-50), true);
+    CHECK(s.integral() == S(0.5));
+    // Below the bound the integral is the unclamped trapezoid, bit for bit.
+    auto free = SlidingSurface<S>::make({.lambda = S(10), .sample_time = S(0.01)}).value();
+    auto bounded = free;
+    REQUIRE(bounded.bound_integral(S(1e3)).ok());
+    for (int k = 0; k < 100; ++k) {
+      const S e = S(std::sin(0.1 * k));
+      CHECK(free.update_finite(e, true) == bounded.update_finite(e, true));
+    }
   }
 }

@@ -31,9 +31,9 @@
 /// code: `make_observer_controller(obs, law, limits)`) or `OutputLimiter<S>` with a rate limit
 /// (`make_observer_controller(obs, law, limits, max_rate)`).
 ///
-/// Cost per sample: r and y are tested for finiteness once here, the observer runs its fused
-/// `advance` (no test, no flag), the surface its `update_finite`, and the flags of the sample
-/// are gathered once, in `faults()`. With `MaxHorizon` = 0 (the default: a model with D ≠ 0
+/// Cost per sample: r and y are tested against the measurement range once here (a compare
+/// pair each), the observer runs its fused `advance` (no test, no flag), the surface its
+/// `update_finite`, and the flags of the sample are gathered once, in `faults()`. With `MaxHorizon` = 0 (the default: a model with D ≠ 0
 /// has h = 0 and needs no preview) the reference is delayed by one scalar, not a ring; a model
 /// with D = 0 has h = ρ ≥ 1 and needs `make_observer_controller<Sampling::..., H>` with H ≥ h
 /// (`make` says so when H is too small).
@@ -50,10 +50,14 @@
 /// Observer and law may have a run-time order (state dimension `up_to<Max>`).
 ///
 /// Faults of the last step: the observer's and the limiter's flags, plus
-/// `non_finite_input` when r or y was not finite. A non-finite y is not folded in (the
-/// observer predicts from the model alone) and gives no new error (surfaces hold); a
-/// non-finite r is replaced by the last finite reference. The output is always finite and
-/// within the limiter's range; the next finite sample recovers.
+/// `non_finite_input` when r or y was not finite and `out_of_range` when it was finite but
+/// outside `ObserverControllerOptions::measurement_range` (the sensor's full scale; ±inf by
+/// default, which holds out only what lies beyond `safe_magnitude`). Such a y is not folded in
+/// (the observer predicts from the model alone) and gives no new error (surfaces hold); such an
+/// r is replaced by the last accepted reference. The range also bounds the law's integral
+/// states (`bound_states`: a surface's ∫e, a super-twisting v), so that a finite glitch inside
+/// it cannot hold them away for good. The output is always finite and within the limiter's
+/// range; the next accepted sample recovers.
 /// Anti-windup: while the previous output was clipped (`saturated`), the law is told to hold
 /// its integrators (`hold_integrators_while_saturated`, default on).
 ///
@@ -99,6 +103,11 @@ enum class Sampling {
 
 struct ObserverControllerOptions {
   bool hold_integrators_while_saturated = true;
+  /// The sensor's or converter's full scale, in the units of y: a sample of r or y outside it
+  /// is held out like a non-finite one (`Fault::out_of_range`), and the law's integral states
+  /// are bounded by what errors inside it can need. ±inf: only non-finite samples (and those
+  /// beyond `safe_magnitude`, control/limiter.hpp) are held out.
+  Limits<double> measurement_range{};
 };
 
 template <Observer Obs, ControlLaw Law, Sampling Sm = Sampling::command_first, int MaxHorizon = 0,
@@ -167,19 +176,27 @@ class ObserverController {
                         " exceeds MaxHorizon = ", MaxHorizon,
                         ": a model with D = 0 needs its reference h samples ahead; make the controller with "
                         "make_observer_controller<Sampling::command_first, H>(...) (or measure_first), H >= h");
+    auto gate = MeasurementGate<S>::make(
+        Limits<S>{static_cast<S>(options.measurement_range.lo), static_cast<S>(options.measurement_range.hi)},
+        "ObserverController");
+    if (!gate) return gate.error();
+    // The law's integral states need hold no more than errors inside the range and commands
+    // inside the limits can use: bounded, a finite glitch cannot wind them up for good.
+    if constexpr (requires { law.bound_states(S(1), S(1)); })
+      law.bound_states(gate->span(), limiter.limits().hi - limiter.limits().lo);
     const unsigned delay = static_cast<unsigned>(h) + (Sm == Sampling::command_first ? 1u : 0u);
-    return ObserverController(std::move(observer), std::move(law), limiter, delay, options);
+    return ObserverController(std::move(observer), std::move(law), limiter, delay, options, *gate);
   }
 
   /// u(k) from the reference r(k + h) and the measurement y (see the file comment).
   [[nodiscard]] S step(S r, S y) noexcept {
     Fault f = Fault::none;
-    if (!is_finite(r)) [[unlikely]] {
-      f = Fault::non_finite_input;
-      r = newest_reference();  // the last finite reference (0 before the first)
+    if (!gate_.accepts(r)) [[unlikely]] {
+      f = MeasurementGate<S>::flag(r);
+      r = newest_reference();  // the last accepted reference (0 before the first)
     }
-    const bool y_ok = is_finite(y);
-    if (!y_ok) [[unlikely]] f |= Fault::non_finite_input;
+    const bool y_ok = gate_.accepts(y);
+    if (!y_ok) [[unlikely]] f |= MeasurementGate<S>::flag(y);
     // Anti-windup: the previous output was clipped (hold_mask_ is `saturated` or none).
     const bool integrate = !has(st_.faults, hold_mask_);
     const S r_aligned = push_reference(r);
@@ -235,11 +252,14 @@ class ObserverController {
   [[nodiscard]] Law& law() noexcept { return law_; }
   [[nodiscard]] const Limiter& limiter() const noexcept { return limiter_; }
   [[nodiscard]] const State& state() const noexcept { return st_; }
+  /// The measurement range in use (the given one capped at ±safe_magnitude).
+  [[nodiscard]] const Limits<S>& measurement_range() const noexcept { return gate_.range(); }
 
  private:
-  ObserverController(Obs observer, Law law, Limiter limiter, unsigned delay, ObserverControllerOptions options) noexcept
+  ObserverController(Obs observer, Law law, Limiter limiter, unsigned delay, ObserverControllerOptions options,
+                     MeasurementGate<S> gate) noexcept
       : observer_(std::move(observer)), law_(std::move(law)), limiter_(limiter), delay_(delay),
-        hold_mask_(options.hold_integrators_while_saturated ? Fault::saturated : Fault::none),
+        hold_mask_(options.hold_integrators_while_saturated ? Fault::saturated : Fault::none), gate_(gate),
         x0_(observer_.prediction()) {
     reset();
   }
@@ -286,6 +306,7 @@ class ObserverController {
   // parameters
   unsigned delay_;
   Fault hold_mask_;
+  MeasurementGate<S> gate_;
   Vec<S, state_dim> x0_;
   // state
   State st_{};

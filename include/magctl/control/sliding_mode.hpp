@@ -182,6 +182,18 @@ class BasicSlidingModeLaw {
     ueq_ = S(0);
   }
 
+  /// Bounds the integral states by what the loop can use: the surface's ∫e by errors up to
+  /// `error_span` (`SlidingSurface::bound_integral`), a stateful term's integral by commands
+  /// of `command_span` (super-twisting: |v| ≤ 2 × the span). `ObserverController::make` calls
+  /// it with its measurement range's and its limits' widths; a non-positive or NaN span (or
+  /// +inf) bounds nothing.
+  void bound_states(S error_span, S command_span) noexcept {
+    if (error_span > S(0)) (void)surface_.bound_integral(error_span);
+    if constexpr (requires { term_.bound(command_span); }) {
+      if (command_span > S(0)) term_.bound(command_span);
+    }
+  }
+
   [[nodiscard]] int horizon() const noexcept { return eq_.horizon(); }
   [[nodiscard]] const Surface& surface() const noexcept { return surface_; }
   [[nodiscard]] const EquivalentControl<S, N>& equivalent_control() const noexcept { return eq_; }

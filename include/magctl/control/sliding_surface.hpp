@@ -47,12 +47,18 @@
 /// and raises `Fault::non_finite_input` for that sample. `update(e, false)` holds the integral
 /// (conditional integration, used by controllers while their output is clipped).
 ///
+/// `bound_integral(e_max)` clamps ∫e to what errors up to e_max can need (a controller sets
+/// it from its measurement range), so that a glitch cannot hold S away from 0 for good.
+///
 /// `update` is O(1), `noexcept`, allocation-free; `make` validates λ > 0, τ ≥ 0 with a < 1,
-/// T > 0, all finite; n ∈ {1, 2, 3} is checked at compile time. `update_finite` is `update`
+/// T > 0, all finite, and every weight (and dS/de) at most `safe_magnitude` (λ = 1e200 would
+/// make λ² overflow); n ∈ {1, 2, 3} is checked at compile time. `update_finite` is `update`
 /// for a caller that has already checked e (a composed law): no test, no fault flag.
 
 #include <array>
+#include <limits>
 
+#include "magctl/control/limiter.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/status.hpp"
@@ -112,6 +118,15 @@ class SlidingSurface {
                         ": the filter pole tau/(tau + T) rounds to 1");
     if (p.integration != Integration::trapezoid && p.integration != Integration::rectangle)
       return make_error(ErrorCode::invalid_argument, "SlidingSurface: integration is not a known rule");
+    // The weights are powers of λ (and 1/(τ + T)): beyond safe_magnitude a weight times an
+    // error overflows, and S is inf or NaN on every sample.
+    const Coeffs k = coeffs(p);
+    const S gain = k.c_e + k.c_d1 * k.gain + k.c_d2 * k.gain * k.gain + k.c_int * k.w_now;
+    constexpr S cap = safe_magnitude<S>();
+    if (!(k.c_int <= cap && k.c_e <= cap && k.c_d1 <= cap && k.c_d2 <= cap && gain <= cap))
+      return make_error(ErrorCode::invalid_argument, "SlidingSurface: lambda = ", p.lambda, " and sample_time = ",
+                        p.sample_time, " give a surface weight or dS/de = ", gain, " beyond ", cap,
+                        ": S would overflow with any error");
     return SlidingSurface(p);
   }
 
@@ -132,12 +147,12 @@ class SlidingSurface {
       st_.started = true;
       st_.d1 = S(0);
       st_.d2 = S(0);
-      st_.integral = integrate ? k_.w_first * e : S(0);
+      st_.integral = integrate ? clamp(k_.w_first * e, -k_.i_max, k_.i_max) : S(0);
     } else {
       const S d1 = k_.pole * st_.d1 + k_.gain * (e - st_.e_prev);
       if constexpr (Order == 3) st_.d2 = k_.pole * st_.d2 + k_.gain * (d1 - st_.d1);
       st_.d1 = d1;
-      if (integrate) st_.integral += k_.w_now * e + k_.w_prev * st_.e_prev;
+      if (integrate) st_.integral = clamp(st_.integral + (k_.w_now * e + k_.w_prev * st_.e_prev), -k_.i_max, k_.i_max);
     }
     st_.e_prev = e;
     S s = k_.c_int * st_.integral + k_.c_e * e + k_.c_d1 * st_.d1;
@@ -145,6 +160,22 @@ class SlidingSurface {
     st_.s = s;
     return s;
   }
+
+  /// Bounds the integral by what errors up to `error_bound` can need: |∫e| ≤ (w_0/w_I) e_max,
+  /// the integral whose term in S the proportional term offsets at |e| = e_max (2 e_max/λ for
+  /// the thesis's surface). An integral beyond it could only have come from a glitch, and held
+  /// there it would keep S away from 0 long after. +inf (the default) bounds nothing. Refuses
+  /// NaN and values <= 0; the state is clamped at once.
+  [[nodiscard]] Status bound_integral(S error_bound) noexcept {
+    if (!(error_bound > S(0)))
+      return make_error(ErrorCode::invalid_argument, "SlidingSurface: error bound = ", error_bound, " must be > 0");
+    k_.i_max = k_.c_int > S(0) ? error_bound * (k_.c_e / k_.c_int) : std::numeric_limits<S>::infinity();
+    if (!(k_.i_max > S(0))) k_.i_max = std::numeric_limits<S>::infinity();  // (w_0/w_I) e_max underflowed
+    st_.integral = clamp(st_.integral, -k_.i_max, k_.i_max);
+    return {};
+  }
+  /// The bound on |∫e| (+inf unless `bound_integral` set one).
+  [[nodiscard]] S integral_bound() const noexcept { return k_.i_max; }
 
   /// Back to the state before the first sample.
   void reset() noexcept {
@@ -183,12 +214,14 @@ class SlidingSurface {
     S pole, gain;               // derivative filter a, b
     S w_now, w_prev, w_first;   // integration weights; w_first: I after the first sample / e
     S c_int, c_e, c_d1, c_d2;   // the surface's weights
+    S i_max;                    // bound on |I| (bound_integral; +inf by default)
   };
 
   explicit SlidingSurface(const Params& p) noexcept : p_(p), k_(coeffs(p)) {}
 
   static Coeffs coeffs(const Params& p) noexcept {
     Coeffs k{};
+    k.i_max = std::numeric_limits<S>::infinity();
     const S tau = p.derivative_time_constant;
     k.pole = tau / (tau + p.sample_time);
     k.gain = S(1) / (tau + p.sample_time);

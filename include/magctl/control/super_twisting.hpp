@@ -109,6 +109,14 @@ class SuperTwisting {
 
   void reset(S v0 = S(0)) noexcept { v_ = clamp(is_finite(v0) ? v0 : S(0), -vmax_, vmax_); }
 
+  /// Tightens v_max to `v_bound` if that is smaller (and > 0); the state is clamped at once.
+  void bound(S v_bound) noexcept {
+    if (v_bound > S(0) && v_bound < vmax_) vmax_ = v_bound;
+    v_ = clamp(v_, -vmax_, vmax_);
+  }
+  /// The bound on |v| in use (integrator_limit, or a tighter `bound`).
+  [[nodiscard]] S integrator_bound() const noexcept { return vmax_; }
+
   /// The integral state v(k+1) (what the next step adds).
   [[nodiscard]] S integral_state() const noexcept { return v_; }
   [[nodiscard]] const Params& params() const noexcept { return p_; }
@@ -146,6 +154,9 @@ struct SuperTwistingReaching {
       return direction_ * sta_.step(s, ctx.integrate && ctx.error_valid);
     }
     void reset() noexcept { sta_.reset(); }
+    /// |v| ≤ 2 × the command span: v beyond what the limits can apply, plus Ueq's share, only
+    /// winds up (the law's `bound_states`).
+    void bound(S command_span) noexcept { sta_.bound(S(2) * command_span); }
     /// The integral state v(k+1).
     [[nodiscard]] S integral_state() const noexcept { return sta_.integral_state(); }
     [[nodiscard]] const SuperTwisting<S>& twisting() const noexcept { return sta_; }

@@ -24,6 +24,7 @@
 /// V, the identification input (`TwoSine`, constants `ident_*` of model/presets/mou2002.hpp).
 ///
 /// Rules (checked by `make`, the error names the field): every number finite; amplitudes ≥ 0;
+/// amplitudes and offsets at most `safe_magnitude` (2^512 in double, 2^64 in float);
 /// 0 ≤ f ≤ 1/(2T) (no frequency above Nyquist); sample_time > 0; PRBS order 2 … 31,
 /// hold_samples ≥ 1, seed with a set bit among its low `order` bits.
 /// `step()` and `value_at()` are noexcept, O(1) (O(MaxTones) for `Multisine`), allocation-free.
@@ -38,6 +39,7 @@
 #include <span>
 #include <string_view>
 
+#include "magctl/control/limiter.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/core/math.hpp"
 #include "magctl/core/types.hpp"
@@ -66,6 +68,18 @@ template <Scalar S>
 [[nodiscard]] Status require_nonnegative(std::string_view who, std::string_view name, S v) noexcept {
   MAGCTL_TRY(require_finite(who, name, v));
   if (v < S(0)) return make_error(ErrorCode::invalid_argument, who, ": ", name, " = ", v, " must be >= 0");
+  return {};
+}
+
+/// A signal level (amplitude, offset): finite and at most `safe_magnitude` (control/limiter.hpp),
+/// beyond which no controller accepts it as a sample (A = 1e308 would give a reference no
+/// sensor reads, and A + c overflows).
+template <Scalar S>
+[[nodiscard]] Status require_level(std::string_view who, std::string_view name, S v) noexcept {
+  MAGCTL_TRY(require_finite(who, name, v));
+  if (!(std::abs(v) <= safe_magnitude<S>()))
+    return make_error(ErrorCode::invalid_argument, who, ": ", name, " = ", v, " must be at most ", safe_magnitude<S>(),
+                      " in magnitude");
   return {};
 }
 
@@ -127,10 +141,11 @@ class Sine {
   [[nodiscard]] static Result<Sine> make(const Params& p) noexcept {
     constexpr std::string_view who = "Sine";
     MAGCTL_TRY(detail::require_nonnegative(who, "amplitude", p.amplitude));
+    MAGCTL_TRY(detail::require_level(who, "amplitude", p.amplitude));
     MAGCTL_TRY(detail::require_sample_time(who, p.sample_time));
     MAGCTL_TRY(detail::require_frequency(who, "frequency_hz", p.frequency_hz, p.sample_time));
     MAGCTL_TRY(detail::require_finite(who, "phase_rad", p.phase_rad));
-    MAGCTL_TRY(detail::require_finite(who, "offset", p.offset));
+    MAGCTL_TRY(detail::require_level(who, "offset", p.offset));
     return Sine(p);
   }
 
@@ -206,12 +221,14 @@ class TwoSine {
   [[nodiscard]] static Result<TwoSine> make(const Params& p) noexcept {
     constexpr std::string_view who = "TwoSine";
     MAGCTL_TRY(detail::require_nonnegative(who, "a1", p.a1));
+    MAGCTL_TRY(detail::require_level(who, "a1", p.a1));
     MAGCTL_TRY(detail::require_nonnegative(who, "a2", p.a2));
+    MAGCTL_TRY(detail::require_level(who, "a2", p.a2));
     MAGCTL_TRY(detail::require_sample_time(who, p.sample_time));
     MAGCTL_TRY(detail::require_frequency(who, "f1", p.f1, p.sample_time));
     MAGCTL_TRY(detail::require_frequency(who, "f2", p.f2, p.sample_time));
     MAGCTL_TRY(detail::require_finite(who, "phase2_rad", p.phase2_rad));
-    MAGCTL_TRY(detail::require_finite(who, "offset", p.offset));
+    MAGCTL_TRY(detail::require_level(who, "offset", p.offset));
     return TwoSine(p);
   }
 
@@ -271,10 +288,11 @@ struct PeriodicParams {
 template <Scalar S>
 [[nodiscard]] Status check_periodic(std::string_view who, const PeriodicParams<S>& p) noexcept {
   MAGCTL_TRY(require_nonnegative(who, "amplitude", p.amplitude));
+    MAGCTL_TRY(detail::require_level(who, "amplitude", p.amplitude));
   MAGCTL_TRY(require_sample_time(who, p.sample_time));
   MAGCTL_TRY(require_frequency(who, "frequency_hz", p.frequency_hz, p.sample_time));
   MAGCTL_TRY(require_finite(who, "phase_rad", p.phase_rad));
-  MAGCTL_TRY(require_finite(who, "offset", p.offset));
+  MAGCTL_TRY(require_level(who, "offset", p.offset));
   return {};
 }
 
@@ -379,13 +397,14 @@ class Chirp {
   [[nodiscard]] static Result<Chirp> make(const Params& p) noexcept {
     constexpr std::string_view who = "Chirp";
     MAGCTL_TRY(detail::require_nonnegative(who, "amplitude", p.amplitude));
+    MAGCTL_TRY(detail::require_level(who, "amplitude", p.amplitude));
     MAGCTL_TRY(detail::require_sample_time(who, p.sample_time));
     MAGCTL_TRY(detail::require_frequency(who, "f0_hz", p.f0_hz, p.sample_time));
     MAGCTL_TRY(detail::require_frequency(who, "f1_hz", p.f1_hz, p.sample_time));
     MAGCTL_TRY(detail::require_finite(who, "duration_s", p.duration_s));
     if (!(p.duration_s > S(0)))
       return make_error(ErrorCode::invalid_argument, "Chirp: duration_s = ", p.duration_s, " must be > 0");
-    MAGCTL_TRY(detail::require_finite(who, "offset", p.offset));
+    MAGCTL_TRY(detail::require_level(who, "offset", p.offset));
     return Chirp(p);
   }
 
@@ -511,6 +530,7 @@ class Prbs {
   [[nodiscard]] static Result<Prbs> make(const Params& p) noexcept {
     constexpr std::string_view who = "Prbs";
     MAGCTL_TRY(detail::require_nonnegative(who, "amplitude", p.amplitude));
+    MAGCTL_TRY(detail::require_level(who, "amplitude", p.amplitude));
     if (p.order < 2 || p.order > 31)
       return make_error(ErrorCode::invalid_argument, "Prbs: order = ", p.order, " must be in 2 ... 31");
     if (p.hold_samples < 1)
@@ -520,7 +540,7 @@ class Prbs {
       return make_error(ErrorCode::invalid_argument, "Prbs: seed = ", p.seed, " has no set bit among its low order = ",
                         p.order, " bits (the all-zero register never leaves zero)");
     MAGCTL_TRY(detail::require_sample_time(who, p.sample_time));
-    MAGCTL_TRY(detail::require_finite(who, "offset", p.offset));
+    MAGCTL_TRY(detail::require_level(who, "offset", p.offset));
     return Prbs(p);
   }
 
@@ -588,9 +608,10 @@ class Multisine {
       return make_error(ErrorCode::size_mismatch, "Multisine: phases_rad has ", p.phases_rad.size(),
                         " entries, amplitudes has ", n, " (or leave it empty)");
     MAGCTL_TRY(detail::require_sample_time(who, p.sample_time));
-    MAGCTL_TRY(detail::require_finite(who, "offset", p.offset));
+    MAGCTL_TRY(detail::require_level(who, "offset", p.offset));
     for (std::size_t i = 0; i < n; ++i) {
       Status st = detail::require_nonnegative(who, "amplitudes[i]", p.amplitudes[i]);
+      if (st.ok()) st = detail::require_level(who, "amplitudes[i]", p.amplitudes[i]);
       if (st.ok()) st = detail::require_frequency(who, "frequencies_hz[i]", p.frequencies_hz[i], p.sample_time);
       if (st.ok() && !p.phases_rad.empty()) st = detail::require_finite(who, "phases_rad[i]", p.phases_rad[i]);
       if (!st.ok()) return make_error(st.error().code, st.error().what(), " (i = ", i, ")");
