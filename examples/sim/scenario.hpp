@@ -37,7 +37,7 @@ namespace magctl::sim_tool {
 enum class PlantType { preset, transfer_function, state_space, jiles_atherton, prandtl_ishlinskii };
 enum class PresetRealisation { faithful, delay_free };
 enum class ReferenceType { sine, two_sine, square, triangle, chirp, prbs, multisine };
-enum class ControllerType { none, pid, smc, boundary_layer_smc, variable_gain_smc, super_twisting, thesis };
+enum class ControllerType { none, pid, smc, boundary_layer_smc, variable_gain_smc, super_twisting, thesis, file };
 enum class CompensationType { none, inverse_pi };
 
 /// A linear SISO model y = B/F u(t − nk) (coefficients in q⁻¹, F monic after normalisation).
@@ -104,6 +104,7 @@ struct ControllerSpec {
   double k1 = 0, k2 = 0, integrator_limit = std::numeric_limits<double>::infinity();  ///< super_twisting
   std::vector<double> observer_poles_s{-5, -5};       ///< s-plane, 1/s (one per model state; the last repeats)
   ModelSpec model;
+  std::string file;  ///< {"file": PATH}: a controller file (docs/controller-file.md); magctl-sim reads a relative PATH from the scenario's directory
 };
 
 /// "fit": true — the sweep the PI model is fitted to, and the model's structure.
@@ -540,6 +541,15 @@ inline ReferenceSpec parse_reference(const nlohmann::json& j, double fs, const s
 inline ControllerSpec parse_controller(const nlohmann::json& j) {
   Obj o(j, "/controller");
   ControllerSpec c;
+  if (j.is_object() && j.contains("file") && !j.contains("type")) {
+    const auto* f = o.get("file");
+    if (!f->is_string() || f->get<std::string>().empty())
+      fail(o.at("file"), "must be the path of a controller file (docs/controller-file.md)");
+    c.type = ControllerType::file;
+    c.file = f->get<std::string>();
+    o.finish();
+    return c;
+  }
   c.type = as_choice<ControllerType>(o.need("type"), o.at("type"),
                                      {{"none", ControllerType::none},
                                       {"pid", ControllerType::pid},
@@ -607,7 +617,8 @@ inline ControllerSpec parse_controller(const nlohmann::json& j) {
       c.k2 = required_number(o, "k2", Rule::positive);
       if (const auto* v = o.get("integrator_limit")) c.integrator_limit = as_number(*v, o.at("integrator_limit"), Rule::positive);
       break;
-    case ControllerType::thesis: break;
+    case ControllerType::thesis:
+    case ControllerType::file: break;
   }
   o.finish();
   return c;
@@ -788,6 +799,7 @@ inline Scenario parse_document(const nlohmann::json& doc) {
     case ControllerType::variable_gain_smc: return "variable_gain_smc";
     case ControllerType::super_twisting: return "super_twisting";
     case ControllerType::thesis: return "thesis";
+    case ControllerType::file: return "file";
   }
   return "?";
 }

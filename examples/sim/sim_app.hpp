@@ -61,6 +61,7 @@
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/observe/pole_placement.hpp"
 #include "magctl/core/timing.hpp"
+#include "magctl/io/controller_file.hpp"
 #include "magctl/sim/closed_loop.hpp"
 #include "magctl/sim/jiles_atherton.hpp"
 #include "magctl/sim/metrics.hpp"
@@ -220,8 +221,22 @@ using RelaySmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Sign>>;
 using LayerSmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
 using VariableGainSmc = ObserverSmc<VariableGainSlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
 using SuperTwistingSmc = ObserverSmc<SuperTwistingLaw<S, up_to<model_capacity>>>;
+/// {"file": PATH}: a controller file loaded into `io::HostController`, held by pointer (its
+/// period ring is 512 KiB: not a variant alternative by value).
+class FileController {
+ public:
+  using scalar_type = S;
+  explicit FileController(std::unique_ptr<io::HostController> c) noexcept : c_(std::move(c)) {}
+  S step(S r, S y) noexcept { return c_->step(r, y); }
+  void reset() noexcept { c_->reset(); }
+  [[nodiscard]] Fault faults() const noexcept { return c_->faults(); }
+
+ private:
+  std::unique_ptr<io::HostController> c_;
+};
+
 using AnyController = std::variant<OpenLoop, Pid<S>, RelaySmc, LayerSmc, VariableGainSmc, SuperTwistingSmc,
-                                   firmware::ThesisController<S>, CompensatedController>;
+                                   firmware::ThesisController<S>, CompensatedController, FileController>;
 
 // ---------------------------------------------------------------------------------------------
 // Building the parts from the scenario
@@ -531,6 +546,24 @@ struct BuiltController {
       auto pid = Pid<S>::make(p);
       if (!pid) return detail::at("/controller", pid.error());
       out.controller = std::move(*pid);
+      return out;
+    }
+    case ControllerType::file: {
+      std::ifstream in(c.file, std::ios::binary);
+      if (!in) return make_error(ErrorCode::io_error, "/controller/file: cannot open ", c.file.c_str());
+      std::ostringstream text;
+      text << in.rdbuf();
+      auto file = io::load_controller_file(text.str(), c.file);
+      if (!file) return make_error(file.error().code, "/controller/file: ", file.error().what());
+      if (std::abs(file->sample_rate_hz - s.sample_rate_hz) > 1e-9 * s.sample_rate_hz)
+        return make_error(ErrorCode::invalid_argument, "/controller/file: ", c.file.c_str(), " was made for ",
+                          file->sample_rate_hz, " Hz; the scenario runs at ", s.sample_rate_hz, " Hz");
+      auto params = io::controller_params_for<io::HostController::max_period, io::HostController::max_filter,
+                                              io::HostController::q_half>(*file, s.reference.fundamental_hz);
+      if (!params) return make_error(params.error().code, "/controller/file: ", params.error().what());
+      auto made = io::HostController::make_unique(*params);
+      if (!made) return make_error(made.error().code, "/controller/file: ", made.error().what());
+      out.controller = FileController(std::move(*made));
       return out;
     }
     case ControllerType::thesis: {
@@ -1235,6 +1268,10 @@ inline int run_sim(std::span<const std::string_view> args, std::ostream& out, st
   if (!text) return fail(text.error());
   auto scenario = parse_scenario(*text, opts->scenario);
   if (!scenario) return fail(scenario.error());
+  // A controller file's relative path is read from the scenario's directory.
+  if (scenario->controller.type == ControllerType::file && std::filesystem::path(scenario->controller.file).is_relative())
+    scenario->controller.file =
+        (std::filesystem::path(opts->scenario).parent_path() / scenario->controller.file).lexically_normal().string();
   if (!opts->plot.empty() && !has_gnuplot())
     return fail(make_error(ErrorCode::invalid_argument, "--plot ", opts->plot,
                            ": gnuplot is not installed (apt-get install gnuplot-nox); run without --plot"));

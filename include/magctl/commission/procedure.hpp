@@ -25,11 +25,12 @@
 #include "magctl/commission/rig.hpp"
 #include "magctl/control/learning_controller.hpp"
 #include "magctl/core/error.hpp"
+#include "magctl/io/controller_file.hpp"
 
 namespace magctl::commission {
 
 /// The deployed controller of the host tools (double, periods up to 16384 samples).
-using DeployedController = LearningController<double, 16384, 32, 16>;
+using DeployedController = io::HostController;
 using DeployedParams = DeployedController::Params;
 
 /// A reference the user asks for, with what feasibility needs of it.

@@ -31,6 +31,10 @@ namespace magctl::io {
 inline constexpr std::string_view controller_format = "magctl-controller/1";
 inline constexpr std::string_view timing_rule = timing_rule_name;  // core/timing.hpp
 
+/// The controller the host tools (magctl-track, magctl-sim, the verification runs) load a file
+/// into: double, periods up to 16384 samples, 32 learning taps, Q of 33 taps.
+using HostController = LearningController<double, 16384, 32, 16>;
+
 /// A controller file's content (double; the firmware header converts to float).
 struct ControllerFile {
   double sample_rate_hz = 0;
