@@ -733,6 +733,7 @@ struct SimResult {
   /// Every sample, when asked for (`SimRecording::samples`: what --trace writes); else empty.
   std::vector<S> t, r, y_measured, y_true, u;
   std::vector<Fault> faults;
+  std::vector<S> u_command;  ///< c(k) before the loop's delay (docs/timing.md's row: with y_measured)
   sim::LoopSummary<S> summary;
   int preview = 0;
   S amplitude = 0;  ///< the reference's amplitude the percentages are of
@@ -744,7 +745,7 @@ struct SimResult {
 /// What a run keeps besides its metrics, which stream (one accumulator per window, O(1)
 /// memory whatever the run's length).
 struct SimRecording {
-  bool samples = true;  ///< every sample in SimResult's vectors (44 bytes per sample)
+  bool samples = true;  ///< every sample in SimResult's vectors (52 bytes per sample)
   bool plot = false;    ///< the decimated curves of --plot (bounded: PlotDecimator::max_columns)
 };
 
@@ -973,8 +974,9 @@ struct RunSink {
     res.y_true.resize(n);
     res.u.resize(n);
     res.faults.resize(n);
+    res.u_command.resize(n);
   }
-  sim::Recorder<S> rec{res.t, res.r, res.y_measured, res.y_true, res.u, res.faults};
+  sim::Recorder<S> rec{res.t, res.r, res.y_measured, res.y_true, res.u, res.faults, res.u_command};
 
   std::vector<sim::MetricAccumulator<S>> accumulators;
   accumulators.reserve(s.windows.size());
@@ -999,7 +1001,7 @@ struct RunSink {
   res.summary = *summary;
   const std::size_t ran = static_cast<std::size_t>(summary->samples_run);
   if (keep.samples) {
-    for (auto* v : {&res.t, &res.r, &res.y_measured, &res.y_true, &res.u}) v->resize(ran);
+    for (auto* v : {&res.t, &res.r, &res.y_measured, &res.y_true, &res.u, &res.u_command}) v->resize(ran);
     res.faults.resize(ran);
   }
 
@@ -1110,13 +1112,13 @@ inline nlohmann::json to_json(const Scenario& s, const SimResult& r) {
 /// The trace: header t,r,y_measured,y_true,u,faults and one row per sample, written to `out`
 /// (docs/tools.md, "Output files") in pieces of about 64 KiB.
 [[nodiscard]] inline std::optional<std::string> write_trace(const SimResult& r, tools::OutputFile& out) {
-  std::string chunk = "t,r,y_measured,y_true,u,faults\n";
+  std::string chunk = "t,r,y_measured,y_true,u,faults,u_command\n";
   constexpr std::size_t piece = std::size_t(1) << 16;
   chunk.reserve(piece + 256);
   char line[256];
   for (std::size_t k = 0; k < r.t.size(); ++k) {
-    const int n = std::snprintf(line, sizeof line, "%.9g,%.9g,%.9g,%.9g,%.9g,%u\n", r.t[k], r.r[k], r.y_measured[k],
-                                r.y_true[k], r.u[k], unsigned(r.faults[k]));
+    const int n = std::snprintf(line, sizeof line, "%.9g,%.9g,%.9g,%.9g,%.9g,%u,%.9g\n", r.t[k], r.r[k], r.y_measured[k],
+                                r.y_true[k], r.u[k], unsigned(r.faults[k]), r.u_command[k]);
     chunk.append(line, std::size_t(n));
     if (chunk.size() >= piece) {
       if (auto e = out.write(chunk)) return e;

@@ -20,6 +20,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "magctl/ident/arx.hpp"
 #include "sim_app.hpp"
 #include "support/counting_new.hpp"
 
@@ -96,6 +97,32 @@ TEST_CASE("sim: open loop on a linear plant has the error of its frequency respo
   }
 }
 
+TEST_CASE("sim: the trace's (u_command, y_measured) gives the identifier the loop's whole dead time 1 + nk + delay") {
+  // docs/timing.md: row k holds the command of tick k and the measurement that tick saw. The
+  // runner reads step(u(k)) as y(k + 1) and delays the command by `delay`: an FIR fit of
+  // y_measured on u_command has its first tap at 1 + nk + delay (on the applied u: 1 + nk).
+  for (int delay : {0, 1, 3}) {
+    INFO("delay " << delay);
+    std::ostringstream sc;
+    sc << R"({"sample_rate_hz": 4000, "duration_s": 1, "plant": )" << first_order(0.8, 0.5, 1)
+       << R"(, "reference": {"type": "prbs", "amplitude_um": 1, "order": 9}, "delay_samples": )" << delay
+       << R"(, "controller": {"type": "none", "gain": 1}})";
+    auto s = parse_scenario(sc.str());
+    REQUIRE(s.ok());
+    auto r = simulate(*s);
+    REQUIRE(r.ok());
+    const auto first_tap = [&](const std::vector<double>& u) {
+      auto fir = magctl::ident::fit_fir<double>(u, r->y_measured, 12, 0, false);
+      REQUIRE(fir);
+      for (int i = 0; i < 12; ++i)
+        if (std::abs(fir->theta(i)) > 0.1) return i;
+      return -1;
+    };
+    CHECK(first_tap(r->u_command) == 1 + 1 + delay);
+    CHECK(first_tap(r->u) == 1 + 1);
+  }
+}
+
 TEST_CASE("sim: a gain perturbation of +20 % scales the open-loop output by 1.2") {
   auto nominal = parse_scenario(open_loop_scenario(first_order(0.4, 0.6, 1), 10, 50, 0));
   auto perturbed = parse_scenario(open_loop_scenario(first_order(0.4, 0.6, 1, R"(, "perturb": {"gain": 0.2})"), 10, 50, 0));
@@ -134,7 +161,7 @@ TEST_CASE("sim: the trace has a header and duration * fs rows; --json holds the 
   std::ifstream in(trace);
   std::string line, header;
   std::getline(in, header);
-  CHECK(header == "t,r,y_measured,y_true,u,faults");
+  CHECK(header == "t,r,y_measured,y_true,u,faults,u_command");
   long rows = 0;
   while (std::getline(in, line)) ++rows;
   CHECK(rows == 1000);  // 0.25 s at 4 kHz

@@ -87,6 +87,10 @@ struct LoopSample {
   S y_true = 0;      ///< y_true(k)
   S u = 0;           ///< u(k), applied to the plant
   Fault faults = Fault::none;
+  /// c(k), the controller's command of this tick (open loop: the input value), before the loop's
+  /// delay: with y_measured the row of docs/timing.md — a model identified from (command,
+  /// y_measured) counts the whole loop (nk = 1 + delay for a plant whose step holds u one period).
+  S command = 0;
 };
 
 template <Scalar S>
@@ -103,6 +107,7 @@ template <Scalar S>
 struct Recorder {
   std::span<S> t{}, r{}, y_measured{}, y_true{}, u{};
   std::span<Fault> faults{};
+  std::span<S> command{};  ///< c(k), before the loop's delay (LoopSample::command)
   std::int64_t written = 0;  ///< samples written so far
 
   void operator()(const LoopSample<S>& s) noexcept {
@@ -113,6 +118,7 @@ struct Recorder {
     put(y_true, i, s.y_true);
     put(u, i, s.u);
     if (i < faults.size()) faults[i] = s.faults;
+    put(command, i, s.command);
     ++written;
   }
 
@@ -131,6 +137,7 @@ struct Recorder {
     MAGCTL_TRY(check("y_true", y_true.size()));
     MAGCTL_TRY(check("u", u.size()));
     MAGCTL_TRY(check("faults", faults.size()));
+    MAGCTL_TRY(check("command", command.size()));
     return {};
   }
 
@@ -296,7 +303,7 @@ template <int MaxDelay = 16, Plant P, Controller C, Reference R, class Sink>
     if (controller_fault || command_fault) ++summary.faulted;
 
     const S y_next = static_cast<S>(plant.step(u));
-    sink(LoopSample<S>{static_cast<S>(k) * t_step, r_now, m, y, u, flags});
+    sink(LoopSample<S>{static_cast<S>(k) * t_step, r_now, m, y, u, flags, c});
     ++summary.samples_run;
     if (detail::diverges(y_next, options.divergence_bound)) {
       summary.diverged = true;
@@ -343,7 +350,7 @@ template <Plant P, Reference R, class Sink>
     S u;
     if (actuator.apply(v, u, flags, summary.saturated)) ++summary.faulted;
     const S y_next = static_cast<S>(plant.step(u));
-    sink(LoopSample<S>{static_cast<S>(k) * options.sample_time, v, m, y, u, flags});
+    sink(LoopSample<S>{static_cast<S>(k) * options.sample_time, v, m, y, u, flags, v});
     ++summary.samples_run;
     if (detail::diverges(y_next, options.divergence_bound)) {
       summary.diverged = true;
