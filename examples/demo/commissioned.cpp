@@ -46,6 +46,7 @@ int run_commissioning(const std::string& out_dir) {
     if (!r) return fail(f.message);
     spec.references.push_back(std::move(*r));
   }
+  std::fflush(stdout);
   std::fprintf(stderr, "0. commissioning the simulated Terfenol-D actuator (magctl-commission's procedure)\n");
   auto c = commission(**rig, spec);
   if (!c) return fail(std::string(c.error().what()));

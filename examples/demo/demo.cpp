@@ -163,6 +163,7 @@ int main(int argc, char** argv) {
   const auto t0 = std::chrono::steady_clock::now();
   auto progress = [&](const char* what) {
     const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::fflush(stdout);  // the table's rows end before the progress line, when both go to one file
     std::fprintf(stderr, "[%5.1f s] %s\n", s, what);
   };
 

@@ -28,6 +28,7 @@
 #include "magctl/ident/streaming_arx.hpp"
 #include "magctl/model/realisation.hpp"
 #include "magctl/model/state_space.hpp"
+#include "magctl/control/learning_controller.hpp"
 #include "magctl/model/transfer_function.hpp"
 #include "magctl/observe/luenberger.hpp"
 #include "magctl/sim/jiles_atherton.hpp"
@@ -85,6 +86,7 @@ constexpr bool all_components_model_their_concepts() {
   // ---- Controller: u = c.step(r, y) noexcept, c.faults() noexcept, c.reset()
   static_assert(Controller<Pid<S>>);
   static_assert(Controller<IncrementalPid<S>>);
+  static_assert(Controller<LearningController<S, 256, 16, 4>>);
   static_assert(Controller<ErrorFeedbackController<Pid<S>>>);
   static_assert(Controller<ErrorFeedbackController<IncrementalPid<S>>>);
   static_assert(Controller<PidController<S>>);
