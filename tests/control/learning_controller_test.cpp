@@ -90,6 +90,11 @@ TEST_CASE("LearningController: a measurement outside the range or non-finite is 
   CHECK(std::isfinite(u_nan));
   (void)c->step(1, 0.5);
   CHECK(c->faults() == Fault::none);
+  // A reference beyond the range (a glitch of the reference's source) is held out too.
+  const double before = c->state().integral;
+  (void)c->step(1e300, 0.5);
+  CHECK(has(c->faults(), Fault::out_of_range));
+  CHECK(c->state().integral == before);
 }
 
 TEST_CASE("LearningController: refuses parameters that break their rules") {

@@ -34,7 +34,7 @@
 /// `guard_decay` per period (to the feedback alone), `Fault::guard_tripped` stays set.
 ///
 /// ## Samples that are not measurements
-/// A non-finite r or y, or a y outside [y_min, y_max] (the sensor's range), is held out: the
+/// A non-finite r or y, or an r or y outside [y_min, y_max] (the sensor's range), is held out: the
 /// integral and the memory do not learn from it (nor from the nl − 1 samples after it, whose
 /// filtered error it would enter), the previous command's feedback part is kept, the memory keeps
 /// playing; `Fault::non_finite_input` or `Fault::out_of_range` for that sample.
@@ -194,9 +194,7 @@ class LearningController {
   [[nodiscard]] static Result<LearningController> make(const Params& p) noexcept {
     MAGCTL_TRY(check(p));
     LearningController c;
-    c.params_ = p;
-    c.derive();
-    c.reset();
+    c.init(p);
     return c;
   }
 
@@ -205,9 +203,7 @@ class LearningController {
   [[nodiscard]] static Result<std::unique_ptr<LearningController>> make_unique(const Params& p) {
     MAGCTL_TRY(check(p));
     std::unique_ptr<LearningController> c(new LearningController());
-    c->params_ = p;
-    c->derive();
-    c->reset();
+    c->init(p);
     return c;
   }
 
@@ -216,9 +212,7 @@ class LearningController {
     Params p = params_;
     p.period = period;
     MAGCTL_TRY(check(p));
-    params_ = p;
-    derive();
-    reset();
+    init(p);
     return {};
   }
 
@@ -227,7 +221,8 @@ class LearningController {
     const std::uint64_t k = st_.tick;
     Fault f = Fault::none;
     const bool finite = std::isfinite(r) && std::isfinite(y);
-    const bool in_range = y >= p.y_min && y <= p.y_max;
+    // A reference outside the sensor's range cannot be tracked either: both are held out.
+    const bool in_range = y >= p.y_min && y <= p.y_max && r >= p.y_min && r <= p.y_max;
     const bool valid = finite && in_range;
     if (!finite) f |= Fault::non_finite_input;
     else if (!in_range) f |= Fault::out_of_range;
@@ -300,6 +295,12 @@ class LearningController {
   static constexpr std::uint64_t emask = error_capacity - 1;
 
   LearningController() = default;
+
+  void init(const Params& p) noexcept {
+    params_ = p;
+    derive();
+    reset();
+  }
 
   void put(std::uint64_t slot, S v) noexcept {
     ring_[slot] = v;
