@@ -27,6 +27,7 @@
 /// for composites: it ORs its flags into the caller's and stores only the output, so that a
 /// controller gathers the flags of a sample in one place.
 
+#include <cmath>
 #include <limits>
 #include <string_view>
 #include <type_traits>
@@ -54,7 +55,9 @@ template <Scalar S>
 /// converter's full scale) is held out of the state like a non-finite one and flagged
 /// `Fault::out_of_range` (`Fault::non_finite_input` when it is NaN or inf). ±inf (the default)
 /// holds out only non-finite samples and those beyond `safe_magnitude` (which no sensor
-/// produces and which would overflow the state). One compare pair per sample.
+/// produces and which would overflow the state). Per sample one subtract, one absolute value and
+/// one compare: |x − c| ≤ w with c = (lo + hi)/2, w = (hi − lo)/2 (exact at the bounds when
+/// lo = −hi; otherwise to the rounding of c and w).
 template <Scalar S>
 class MeasurementGate {
  public:
@@ -69,10 +72,10 @@ class MeasurementGate {
                         "] admits no sample of magnitude <= ", cap);
     return MeasurementGate(Limits<S>{range.lo < -cap ? -cap : range.lo, range.hi > cap ? cap : range.hi});
   }
-  MeasurementGate() noexcept : range_{-safe_magnitude<S>(), safe_magnitude<S>()} {}
+  MeasurementGate() noexcept : MeasurementGate(Limits<S>{-safe_magnitude<S>(), safe_magnitude<S>()}) {}
 
   /// True if `x` is a usable sample (false for NaN, inf and anything outside the range).
-  [[nodiscard, gnu::always_inline]] bool accepts(S x) const noexcept { return range_.lo <= x && x <= range_.hi; }
+  [[nodiscard, gnu::always_inline]] bool accepts(S x) const noexcept { return std::abs(x - center_) <= half_width_; }
   /// The flag for a sample `accepts` refused.
   [[nodiscard]] static Fault flag(S x) noexcept { return is_finite(x) ? Fault::out_of_range : Fault::non_finite_input; }
   /// The bounds in use (the given range capped at ±safe_magnitude).
@@ -81,7 +84,9 @@ class MeasurementGate {
   [[nodiscard]] S span() const noexcept { return range_.hi - range_.lo; }
 
  private:
-  explicit MeasurementGate(Limits<S> range) noexcept : range_(range) {}
+  explicit MeasurementGate(Limits<S> range) noexcept
+      : center_(range.lo / S(2) + range.hi / S(2)), half_width_(range.hi / S(2) - range.lo / S(2)), range_(range) {}
+  S center_, half_width_;
   Limits<S> range_;
 };
 

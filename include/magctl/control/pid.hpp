@@ -283,15 +283,17 @@ class Pid {
     // Every input reaches v through an add or a multiply, so a NaN or inf anywhere (and any
     // overflow) shows up in v: one check guards the state.
     // ... and r, y outside the measurement range are held out the same way.
-    const bool valid = is_finite(v) && k_.gate.accepts(r) && k_.gate.accepts(y);
-    law_faults_ = valid ? Fault::none : rejected(v, r, y);
+    if (!(is_finite(v) && k_.gate.accepts(r) && k_.gate.accepts(y))) [[unlikely]] {
+      law_faults_ = rejected(v, r, y);
+      return limiter.apply(manual_.manual() ? manual_.output : detail::held_request<S>(limiter));
+    }
+    law_faults_ = Fault::none;
     if (manual_.manual()) {
       const S u = limiter.apply(manual_.output);
-      if (valid) commit(u - p - d - feedforward, d, e, ed, r, y);  // I tracks the applied u
+      commit(u - p - d - feedforward, d, e, ed, r, y);  // I tracks the applied u
       return u;
     }
-    const S u = limiter.apply(valid ? v : detail::held_request<S>(limiter));  // held: the last output
-    if (!valid) return u;
+    const S u = limiter.apply(v);
     S integral = st_.integral + di;
     if constexpr (AW == AntiWindup::clamping) {
       if (di * (v - u) > S(0)) integral = st_.integral;  // limited (u ≠ v) and ΔI pushes on

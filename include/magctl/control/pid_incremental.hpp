@@ -91,14 +91,15 @@ class IncrementalPid {
     const S e = r - y;
     const S v = st_.u_prev + k0_ * e + k1_ * st_.e1 + k2_ * st_.e2 + (feedforward - st_.ff_prev);
     // NaN/inf in any input, or an overflow, reaches v; r, y outside the range are held out too.
-    const bool valid = is_finite(v) && gate_.accepts(r) && gate_.accepts(y);
-    law_faults_ = valid ? Fault::none : rejected(v, r, y);
-    const S u = limiter.apply(manual_.manual() ? manual_.output : valid ? v : detail::held_request<S>(limiter));
-    if (valid) {
-      st_ = State{u, e, st_.e1, feedforward};
-    } else {
+    if (!(is_finite(v) && gate_.accepts(r) && gate_.accepts(y))) [[unlikely]] {
+      law_faults_ = rejected(v, r, y);
+      const S u = limiter.apply(manual_.manual() ? manual_.output : detail::held_request<S>(limiter));
       st_.u_prev = u;  // the error history is kept; u is the held (or manual) output
+      return u;
     }
+    law_faults_ = Fault::none;
+    const S u = limiter.apply(manual_.manual() ? manual_.output : v);
+    st_ = State{u, e, st_.e1, feedforward};
     return u;
   }
 

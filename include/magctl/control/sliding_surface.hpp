@@ -147,12 +147,12 @@ class SlidingSurface {
       st_.started = true;
       st_.d1 = S(0);
       st_.d2 = S(0);
-      st_.integral = integrate ? clamp(k_.w_first * e, -k_.i_max, k_.i_max) : S(0);
+      st_.integral = integrate ? clamp(k_.w_first * e, k_.i_lo, k_.i_hi) : S(0);
     } else {
       const S d1 = k_.pole * st_.d1 + k_.gain * (e - st_.e_prev);
       if constexpr (Order == 3) st_.d2 = k_.pole * st_.d2 + k_.gain * (d1 - st_.d1);
       st_.d1 = d1;
-      if (integrate) st_.integral = clamp(st_.integral + (k_.w_now * e + k_.w_prev * st_.e_prev), -k_.i_max, k_.i_max);
+      if (integrate) st_.integral = clamp(st_.integral + (k_.w_now * e + k_.w_prev * st_.e_prev), k_.i_lo, k_.i_hi);
     }
     st_.e_prev = e;
     S s = k_.c_int * st_.integral + k_.c_e * e + k_.c_d1 * st_.d1;
@@ -169,13 +169,15 @@ class SlidingSurface {
   [[nodiscard]] Status bound_integral(S error_bound) noexcept {
     if (!(error_bound > S(0)))
       return make_error(ErrorCode::invalid_argument, "SlidingSurface: error bound = ", error_bound, " must be > 0");
-    k_.i_max = k_.c_int > S(0) ? error_bound * (k_.c_e / k_.c_int) : std::numeric_limits<S>::infinity();
-    if (!(k_.i_max > S(0))) k_.i_max = std::numeric_limits<S>::infinity();  // (w_0/w_I) e_max underflowed
-    st_.integral = clamp(st_.integral, -k_.i_max, k_.i_max);
+    S bound = k_.c_int > S(0) ? error_bound * (k_.c_e / k_.c_int) : std::numeric_limits<S>::infinity();
+    if (!(bound > S(0))) bound = std::numeric_limits<S>::infinity();  // (w_0/w_I) e_max underflowed
+    k_.i_lo = -bound;
+    k_.i_hi = bound;
+    st_.integral = clamp(st_.integral, k_.i_lo, k_.i_hi);
     return {};
   }
   /// The bound on |∫e| (+inf unless `bound_integral` set one).
-  [[nodiscard]] S integral_bound() const noexcept { return k_.i_max; }
+  [[nodiscard]] S integral_bound() const noexcept { return k_.i_hi; }
 
   /// Back to the state before the first sample.
   void reset() noexcept {
@@ -214,14 +216,15 @@ class SlidingSurface {
     S pole, gain;               // derivative filter a, b
     S w_now, w_prev, w_first;   // integration weights; w_first: I after the first sample / e
     S c_int, c_e, c_d1, c_d2;   // the surface's weights
-    S i_max;                    // bound on |I| (bound_integral; +inf by default)
+    S i_lo, i_hi;               // bounds on I (bound_integral; ∓inf by default)
   };
 
   explicit SlidingSurface(const Params& p) noexcept : p_(p), k_(coeffs(p)) {}
 
   static Coeffs coeffs(const Params& p) noexcept {
     Coeffs k{};
-    k.i_max = std::numeric_limits<S>::infinity();
+    k.i_lo = -std::numeric_limits<S>::infinity();
+    k.i_hi = std::numeric_limits<S>::infinity();
     const S tau = p.derivative_time_constant;
     k.pole = tau / (tau + p.sample_time);
     k.gain = S(1) / (tau + p.sample_time);
