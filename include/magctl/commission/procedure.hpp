@@ -292,6 +292,10 @@ inline std::string fmt(double v, int digits = 4) {
       say("verification: the memory did not settle; learning gain halved to " + detail::fmt(c.memory.gain));
     }
   }
+  for (const auto& v : c.verification)
+    if (v.metrics.steady.rms_percent > spec.goal_rms_percent)
+      say("goal: " + v.label + " verified at " + detail::fmt(v.metrics.steady.rms_percent) + " % steady RMS, above the goal of " +
+          detail::fmt(spec.goal_rms_percent) + " % (a verification run is short: track longer to see the settled figure)");
   c.rig_seconds = narrowed.seconds();
   say("rig time used: " + detail::fmt(c.rig_seconds) + " s of " + detail::fmt(spec.experiment_budget_s) + " s");
   return c;
