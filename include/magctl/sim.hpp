@@ -15,3 +15,4 @@
 #include "magctl/sim/presets/terfenol.hpp"
 #include "magctl/sim/quantiser.hpp"
 #include "magctl/sim/reference.hpp"
+#include "magctl/sim/thermal_actuator.hpp"
