@@ -61,6 +61,23 @@ TEST_CASE("timing rule: a record's model has nk = 1 + d, and the commissioned lo
   }
 }
 
+TEST_CASE("an actuator whose output falls with the command is commissioned with negative gains") {
+  auto rig = SimRig::from_text(R"({"name": "inverted", "sample_rate_hz": 10000,
+             "plant": {"type": "transfer_function", "num": [-0.2, -0.1], "den": [1, -1.2, 0.5]},
+             "noise": {"std_um": 0.001, "seed": 5}, "delay_samples": 1, "u_min": -5, "u_max": 5})",
+                               "inverted.json");
+  REQUIRE(rig);
+  Spec spec;
+  spec.references.push_back(sine(2, 50, 10000));
+  auto c = commission(**rig, spec);
+  REQUIRE(c);
+  REQUIRE(c->outcome == Commissioning::Outcome::written);
+  CHECK(c->identifications[c->chosen_level].model.dc_gain() == Approx(-1).epsilon(0.02));
+  CHECK(c->feedback.kp <= 0);
+  CHECK(c->feedback.ki_alone <= 0);
+  CHECK(c->verification.back().metrics.steady.rms_percent < 0.2);
+}
+
 TEST_CASE("controller file: what to_json writes, load_controller_file reads back") {
   magctl::io::ControllerFile f;
   f.sample_rate_hz = 4000;

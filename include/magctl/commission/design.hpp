@@ -291,8 +291,8 @@ struct Perturbation {
 [[nodiscard]] inline bool feedback_robust(const LinearModel& m, double kp, double ki, double modulus = 0.5) {
   for (const auto& p : robust_set()) {
     // A (1 − z⁻¹) + g z^{−nk−δ} B (kp (1 − z⁻¹) + ki z⁻¹)   (ki = 0: A + g z^{−nk−δ} B kp)
-    std::vector<double> ctrl = ki > 0 ? std::vector<double>{kp, ki - kp} : std::vector<double>{kp};
-    std::vector<double> left = ki > 0 ? detail::poly_mul(m.a, {1.0, -1.0}) : m.a;
+    std::vector<double> ctrl = ki != 0 ? std::vector<double>{kp, ki - kp} : std::vector<double>{kp};
+    std::vector<double> left = ki != 0 ? detail::poly_mul(m.a, {1.0, -1.0}) : m.a;
     std::vector<double> delayed(static_cast<std::size_t>(m.nk + static_cast<int>(p.extra_delay)), 0.0);
     for (double c : m.b) delayed.push_back(p.gain * c);
     const auto ch = detail::poly_add(left, detail::poly_mul(delayed, ctrl));
@@ -316,10 +316,11 @@ struct FeedbackDesign {
 [[nodiscard]] inline FeedbackDesign design_feedback(const LinearModel& m) {
   FeedbackDesign d;
   const double g0 = std::max(std::abs(m.dc_gain()), 1e-12);
+  const double sign = m.dc_gain() < 0 ? -1.0 : 1.0;  // an actuator whose output falls with the command
   const auto largest = [&](auto passes) {
     double last = 0;
     for (int i = 0; i <= 60; ++i) {
-      const double k = std::pow(10.0, -5.0 + 6.0 * i / 60.0) / g0;  // 1e-5 … 10 over the DC gain
+      const double k = sign * std::pow(10.0, -5.0 + 6.0 * i / 60.0) / g0;  // 1e-5 … 10 over the DC gain
       if (!passes(k)) break;
       last = k;
     }
@@ -327,8 +328,8 @@ struct FeedbackDesign {
   };
   d.kp = 0.5 * largest([&](double k) { return feedback_robust(m, k, 0); });
   d.ki_alone = 0.5 * largest([&](double k) { return feedback_robust(m, 0.25 * d.kp, k); });
-  d.kp_alone = d.ki_alone > 0 ? 0.25 * d.kp : d.kp;
-  if (d.ki_alone > 0 && !feedback_robust(m, d.kp_alone, d.ki_alone)) d.kp_alone = 0;
+  d.kp_alone = d.ki_alone != 0 ? 0.25 * d.kp : d.kp;
+  if (d.ki_alone != 0 && !feedback_robust(m, d.kp_alone, d.ki_alone)) d.kp_alone = 0;
   d.note = "kp = " + std::to_string(d.kp) + " (half the largest with modulus margin >= 0.5 at gain 0.8/1/1.2 and delay +0/+1)";
   return d;
 }

@@ -45,7 +45,7 @@
 /// | u_min/max  | command limits                              | finite, u_min < u_max             |
 /// | u0         | working-point command                       | in [u_min, u_max]                 |
 /// | y_min/max  | valid measurement range                     | y_min < y_max (±inf: none)        |
-/// | kp, ki     | proportional gain, integral gain per sample | finite, ≥ 0                       |
+/// | kp, ki     | proportional gain, integral gain per sample | finite, one sign (the actuator's) |
 /// | N          | period, samples (real)                      | 2H + 2 ≤ N ≤ MaxPeriod            |
 /// | l_i, nl    | learning filter taps                        | finite, 1 ≤ nl ≤ MaxFilter        |
 /// | m          | lead, samples                               | 0 ≤ m ≤ ⌊N⌋ − H − 1               |
@@ -144,13 +144,16 @@ class LearningController {
     if (std::isnan(p.y_min) || std::isnan(p.y_max) || !(p.y_min < p.y_max))
       return make_error(ErrorCode::invalid_argument, "LearningController: y_min = ", p.y_min, ", y_max = ", p.y_max,
                         " must satisfy y_min < y_max");
-    if (!fin(p.kp) || p.kp < S(0) || !fin(p.ki) || p.ki < S(0))
-      return make_error(ErrorCode::invalid_argument, "LearningController: kp = ", p.kp, ", ki = ", p.ki, " must be finite and >= 0");
+    // One sign for both (the actuator's: a plant whose output falls with the command takes
+    // negative gains).
+    if (!fin(p.kp) || !fin(p.ki) || p.kp * p.ki < S(0))
+      return make_error(ErrorCode::invalid_argument, "LearningController: kp = ", p.kp, ", ki = ", p.ki,
+                        " must be finite and of one sign");
     // The largest command change one sample's error can cause must stay finite: |kp e| with e
     // bounded by the measurement range (or a huge one) — refuse gains that overflow with it.
     const S span = std::isfinite(p.y_max - p.y_min) ? p.y_max - p.y_min : S(1e6);
-    if (!fin((p.kp + p.ki) * span))
-      return make_error(ErrorCode::invalid_argument, "LearningController: kp + ki = ", p.kp + p.ki,
+    if (!fin((std::abs(p.kp) + std::abs(p.ki)) * span))
+      return make_error(ErrorCode::invalid_argument, "LearningController: |kp| + |ki| = ", std::abs(p.kp) + std::abs(p.ki),
                         " overflows over the measurement range");
     if (!p.memory) return {};
     const int h = static_cast<int>(QHalf);
@@ -245,7 +248,8 @@ class LearningController {
     const bool sat_hi = raw >= p.u_max, sat_lo = raw <= p.u_min;
     if (sat_hi || sat_lo) f |= Fault::saturated;
     // Conditional integration: not further into a limit.
-    if (valid && !((sat_hi && e > S(0)) || (sat_lo && e < S(0)))) st_.integral += p.ki * e;
+    const S di = p.ki * e;
+    if (valid && !((sat_hi && di > S(0)) || (sat_lo && di < S(0)))) st_.integral += di;
     st_.last_fb = u_fb;
 
     if (p.memory) {

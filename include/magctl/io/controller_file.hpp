@@ -261,7 +261,7 @@ template <std::size_t MaxPeriod, std::size_t MaxFilter, std::size_t QHalf>
     if (!rd.object(doc[key], ptr, {"kp", "ki"}, {"kp", "ki"})) return;
     kp = rd.number(doc[key]["kp"], ptr + "/kp");
     ki = rd.number(doc[key]["ki"], ptr + "/ki");
-    if (!rd.failed() && (kp < 0 || ki < 0)) rd.fail(ptr, "kp and ki must be >= 0");
+    if (!rd.failed() && kp * ki < 0) rd.fail(ptr, "kp and ki must have one sign (the actuator's)");
   };
   gains("feedback", f.kp, f.ki);
   f.kp_alone = f.kp;
