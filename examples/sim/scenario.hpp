@@ -53,6 +53,14 @@ struct StateSpaceSpec {
   double d = 0;
 };
 
+/// jiles_atherton "thermal": the actuator that warms up (sim/thermal_actuator.hpp). Absent
+/// keys keep `ThermalParams`' defaults; initial_temperature defaults to ambient_temperature.
+struct ThermalSpec {
+  bool enabled = false;
+  std::map<std::string, double> values;                   ///< ThermalParams members by name
+  std::vector<std::pair<double, double>> ambient_steps;   ///< (time_s, temperature)
+};
+
 struct PlantSpec {
   PlantType type = PlantType::preset;
   PresetRealisation realisation = PresetRealisation::faithful;
@@ -68,6 +76,7 @@ struct PlantSpec {
   double natural_frequency_hz = 0, damping = 1;   ///< second-order stage after the PI (0: none)
   double time_constant_s = 0;                     ///< or a first-order stage (0: none)
   std::map<std::string, double> perturb;          ///< relative changes: p ← p (1 + δ)
+  ThermalSpec thermal;                            ///< jiles_atherton: the thermal state (off)
 };
 
 struct ReferenceSpec {
@@ -398,6 +407,44 @@ inline const std::vector<std::string>& ja_parameter_names() {
   return names;
 }
 
+/// The keys of a jiles_atherton plant's "thermal" object: `ThermalParams` members
+/// (sim/thermal_actuator.hpp) with the rule each must meet, then "ambient_steps".
+inline const std::vector<std::pair<std::string, Rule>>& thermal_parameter_rules() {
+  static const std::vector<std::pair<std::string, Rule>> rules{
+      {"reference_temperature", Rule::any},     {"curie_temperature", Rule::any},
+      {"magnetisation_exponent", Rule::nonnegative}, {"magnetostriction_exponent", Rule::nonnegative},
+      {"thermal_expansion", Rule::any},         {"current_per_volt", Rule::any},
+      {"coil_resistance", Rule::nonnegative},   {"thermal_resistance", Rule::positive},
+      {"heat_capacity", Rule::positive},        {"ambient_temperature", Rule::any},
+      {"initial_temperature", Rule::any}};
+  return rules;
+}
+
+inline ThermalSpec parse_thermal(const nlohmann::json& j, const std::string& ptr) {
+  Obj o(j, ptr);
+  ThermalSpec t;
+  t.enabled = true;
+  for (const auto& [name, rule] : thermal_parameter_rules())
+    if (const auto* v = o.get(name)) t.values[name] = as_number(*v, o.at(name), rule);
+  if (const auto* steps = o.get("ambient_steps")) {
+    const std::string sp = o.at("ambient_steps");
+    if (!steps->is_array() || steps->size() > 8)
+      fail(sp, "must be an array of at most 8 steps {\"time_s\", \"temperature\"}");
+    for (std::size_t i = 0; i < steps->size(); ++i) {
+      Obj so((*steps)[i], sp + "/" + std::to_string(i));
+      const double time = required_number(so, "time_s", Rule::nonnegative);
+      const double temperature = required_number(so, "temperature", Rule::any);
+      so.finish();
+      if (i > 0 && !(time > t.ambient_steps.back().first))
+        fail(sp + "/" + std::to_string(i) + "/time_s", "must be later than the step before it (" +
+                                                            show(t.ambient_steps.back().first) + " s)");
+      t.ambient_steps.emplace_back(time, temperature);
+    }
+  }
+  o.finish();
+  return t;
+}
+
 inline PlantSpec parse_plant(const nlohmann::json& j) {
   Obj o(j, "/plant");
   PlantSpec p;
@@ -433,6 +480,7 @@ inline PlantSpec parse_plant(const nlohmann::json& j) {
           if (const auto* v = po.get(name)) p.overrides[name] = as_number(*v, po.at(name), Rule::any);
         po.finish();
       }
+      if (const auto* th = o.get("thermal")) p.thermal = parse_thermal(*th, o.at("thermal"));
       std::vector<std::string> perturbable = ja_parameter_names();
       perturbable.insert(perturbable.begin(), "gain");
       parse_perturb(o, p, perturbable);

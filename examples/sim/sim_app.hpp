@@ -69,6 +69,7 @@
 #include "magctl/sim/prandtl_ishlinskii.hpp"
 #include "magctl/sim/quantiser.hpp"
 #include "magctl/sim/reference.hpp"
+#include "magctl/sim/thermal_actuator.hpp"
 #if __has_include("magctl/sim/presets/terfenol.hpp")
 #include "magctl/sim/presets/terfenol.hpp"
 #define MAGCTL_SIM_HAS_TERFENOL 1
@@ -305,7 +306,7 @@ inline S perturb_gain(const PlantSpec& p) {
 }
 
 #if defined(MAGCTL_SIM_HAS_TERFENOL)
-inline Result<sim::JilesAthertonActuator<S>> jiles_atherton(const PlantSpec& spec, S t) {
+inline sim::JilesAthertonParams<S> jiles_atherton_params(const PlantSpec& spec, S t) {
   auto p = sim::terfenol_actuator<S>(t);
   struct Field {
     std::string_view name;
@@ -330,8 +331,45 @@ inline Result<sim::JilesAthertonActuator<S>> jiles_atherton(const PlantSpec& spe
     if (const auto it = spec.perturb.find(name); it != spec.perturb.end()) p.*f.member *= S(1) + it->second;
   }
   if (spec.substeps > 0) p.substeps = spec.substeps;
-  auto plant = sim::JilesAthertonActuator<S>::make(p);
+  return p;
+}
+
+inline Result<sim::JilesAthertonActuator<S>> jiles_atherton(const PlantSpec& spec, S t) {
+  auto plant = sim::JilesAthertonActuator<S>::make(jiles_atherton_params(spec, t));
   if (!plant) return at("/plant", plant.error());
+  return plant;
+}
+
+/// "thermal": the same actuator inside `sim::ThermalActuator`, the keys over `ThermalParams`.
+inline Result<sim::ThermalActuator<S>> thermal_actuator(const PlantSpec& spec, S t) {
+  sim::ThermalActuatorParams<S> p;
+  p.actuator = jiles_atherton_params(spec, t);
+  auto& th = p.thermal;
+  struct Field {
+    std::string_view name;
+    S sim::ThermalParams<S>::*member;
+  };
+  using P = sim::ThermalParams<S>;
+  const Field fields[] = {{"reference_temperature", &P::reference_temperature},
+                          {"curie_temperature", &P::curie_temperature},
+                          {"magnetisation_exponent", &P::magnetisation_exponent},
+                          {"magnetostriction_exponent", &P::magnetostriction_exponent},
+                          {"thermal_expansion", &P::thermal_expansion},
+                          {"current_per_volt", &P::current_per_volt},
+                          {"coil_resistance", &P::coil_resistance},
+                          {"thermal_resistance", &P::thermal_resistance},
+                          {"heat_capacity", &P::heat_capacity},
+                          {"ambient_temperature", &P::ambient_temperature},
+                          {"initial_temperature", &P::initial_temperature}};
+  for (const auto& f : fields)
+    if (const auto it = spec.thermal.values.find(std::string(f.name)); it != spec.thermal.values.end())
+      th.*f.member = it->second;
+  if (!spec.thermal.values.contains("initial_temperature")) th.initial_temperature = th.ambient_temperature;
+  th.ambient_step_count = static_cast<int>(spec.thermal.ambient_steps.size());
+  for (std::size_t j = 0; j < spec.thermal.ambient_steps.size(); ++j)
+    th.ambient_steps[j] = {spec.thermal.ambient_steps[j].first, spec.thermal.ambient_steps[j].second};
+  auto plant = sim::ThermalActuator<S>::make(p);
+  if (!plant) return at("/plant/thermal", plant.error());
   return plant;
 }
 #endif
@@ -377,9 +415,15 @@ struct BuiltPlant {
     }
     case PlantType::jiles_atherton: {
 #if defined(MAGCTL_SIM_HAS_TERFENOL)
-      auto plant = detail::jiles_atherton(spec, t);
-      if (!plant) return plant.error();
-      out.plant = AnyPlant::of(std::move(*plant), gain);
+      if (spec.thermal.enabled) {
+        auto plant = detail::thermal_actuator(spec, t);
+        if (!plant) return plant.error();
+        out.plant = AnyPlant::of(std::move(*plant), gain);
+      } else {
+        auto plant = detail::jiles_atherton(spec, t);
+        if (!plant) return plant.error();
+        out.plant = AnyPlant::of(std::move(*plant), gain);
+      }
       if (s.sample_rate_hz == presets::mou2002::sample_rate_hz<S>) out.model = detail::preset_model(PresetRealisation::faithful);
       return out;
 #else
