@@ -22,4 +22,7 @@ if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
   set_tests_properties(rt_latency_bad_rate PROPERTIES WILL_FAIL TRUE)
   add_test(NAME rt_latency_bad_option COMMAND magctl-rt-latency --rate fast)
   set_tests_properties(rt_latency_bad_option PROPERTIES WILL_FAIL TRUE)
+  # A duration beyond the deadline count, and --duration with --ticks: usage errors naming the option.
+  add_test(NAME rt_latency_cli
+    COMMAND ${CMAKE_COMMAND} -DRT_LATENCY=$<TARGET_FILE:magctl-rt-latency> -P ${CMAKE_CURRENT_SOURCE_DIR}/rt_latency_cli_test.cmake)
 endif()

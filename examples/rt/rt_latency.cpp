@@ -28,6 +28,7 @@ extern "C" void on_stop(int) { stop_requested = 1; }
 struct Options {
   magctl::rt::LoopConfig loop;
   double duration_s = 10.0;
+  bool duration_given = false;
   bool ticks_given = false;
   double load_us = 0.0;
   bool json = false;
@@ -37,13 +38,17 @@ constexpr const char* usage =
     "usage: magctl-rt-latency [--rate HZ] [--duration S | --ticks N] [--priority P] [--lock]\n"
     "                         [--cpu N] [--load-us US] [--overrun skip|catch_up] [--json]\n"
     "  --rate HZ        loop rate (default 4000)\n"
-    "  --duration S     run time in seconds (default 10); --ticks N: N deadlines instead\n"
+    "  --duration S     run time in seconds (default 10; at most 1e12 deadlines)\n"
+    "  --ticks N        N deadlines instead of --duration\n"
     "  --priority P     SCHED_FIFO priority 1..99 (default 0: the normal scheduler)\n"
     "  --lock           mlockall(MCL_CURRENT | MCL_FUTURE)\n"
     "  --cpu N          pin the loop to CPU N\n"
     "  --load-us US     busy work per tick, in microseconds (default 0)\n"
     "  --overrun P      skip (default) or catch_up\n"
     "  --json           print the statistics as one JSON object\n";
+
+// The longest run --duration may ask for: 1e12 deadlines (about 8 years at 4 kHz).
+constexpr double max_ticks = 1e12;
 
 template <class T>
 bool parse_number(std::string_view text, T& out) {
@@ -84,6 +89,7 @@ int parse(int argc, char** argv, Options& o) {
       if (!value(v)) return 2;
       if (!parse_number(v, o.duration_s) || !std::isfinite(o.duration_s) || o.duration_s <= 0)
         return bad(v, "a positive number of seconds");
+      o.duration_given = true;
     } else if (arg == "--ticks") {
       if (!value(v)) return 2;
       if (!parse_number(v, o.loop.ticks) || o.loop.ticks <= 0) return bad(v, "a positive integer");
@@ -108,8 +114,20 @@ int parse(int argc, char** argv, Options& o) {
       return 2;
     }
   }
-  if (!o.ticks_given && std::isfinite(o.loop.rate_hz) && o.loop.rate_hz > 0)
-    o.loop.ticks = std::max(1L, std::lround(o.duration_s * o.loop.rate_hz));
+  if (o.duration_given && o.ticks_given) {
+    std::fprintf(stderr, "magctl-rt-latency: --duration and --ticks both given: use one\n%s", usage);
+    return 2;
+  }
+  if (!o.ticks_given && std::isfinite(o.loop.rate_hz) && o.loop.rate_hz > 0) {
+    // The deadlines are counted in a long: a duration that overflows it is refused, not wrapped.
+    const double ticks = std::round(o.duration_s * o.loop.rate_hz);
+    if (!(ticks <= max_ticks)) {
+      std::fprintf(stderr, "magctl-rt-latency: --duration %.6g: more than %.0e deadlines at %.6g Hz\n%s", o.duration_s,
+                   max_ticks, o.loop.rate_hz, usage);
+      return 2;
+    }
+    o.loop.ticks = std::max(1L, static_cast<long>(ticks));
+  }
   return 0;
 }
 
