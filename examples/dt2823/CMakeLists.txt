@@ -53,6 +53,10 @@ if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
            COMMAND dt2823-track --plant linear --fast --raise-sigint-at 999 --out ${CMAKE_CURRENT_BINARY_DIR}/sigint.csv)
   set_tests_properties(dt2823_track_sigint PROPERTIES
                        PASS_REGULAR_EXPRESSION "stopped by signal after 1000 ticks.*D/A on exit: 0\\.000000 V.*1000 rows")
+  # A refused option is named once, after the program's name (not "dt2823-track: dt2823-track: ...").
+  add_test(NAME dt2823_track_bad_duration COMMAND dt2823-track --duration 0)
+  set_tests_properties(dt2823_track_bad_duration PROPERTIES
+                       PASS_REGULAR_EXPRESSION "^dt2823-track: duration = 0 must be > 0 s" FAIL_REGULAR_EXPRESSION "dt2823-track: dt2823-track")
   add_test(NAME dt2823_track_bad_base COMMAND dt2823-track --hardware 0x241)
   set_tests_properties(dt2823_track_bad_base PROPERTIES PASS_REGULAR_EXPRESSION "must be 16-byte aligned")
   # A base beyond 16 bits is refused as it is written, not truncated to port 0x0000 (the DMA controller).

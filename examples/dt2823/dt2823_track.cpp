@@ -111,7 +111,7 @@ int finish(const char* what, const Args& a, const dt2823::TrackSummary& s, const
   print_summary(what, a, s, final_volts);
   if (!a.out.empty()) {
     if (auto w = dt2823::write_csv(a.out.c_str(), rec); !w.ok()) {
-      std::fprintf(stderr, "%s\n", std::string(w.error().what()).c_str());
+      std::fprintf(stderr, "dt2823-track: %s\n", std::string(w.error().what()).c_str());
       return 1;
     }
     std::printf("  wrote %s (%ld rows)\n", a.out.c_str(), rec.size);
@@ -127,7 +127,7 @@ int run_on(Io& io, const Args& a, const char* what, FinalVolts final_volts) {
   dt2823::TrackRecord rec(dt2823::planned_ticks(a.track), /*keep_rows=*/!a.out.empty());  // rows only for --out
   dt2823::stop_requested = 0;
   if (auto s = dt2823::install_stop_handlers(); !s.ok()) {
-    std::fprintf(stderr, "%s\n", std::string(s.error().what()).c_str());
+    std::fprintf(stderr, "dt2823-track: %s\n", std::string(s.error().what()).c_str());
     return 1;
   }
   if (a.controller == "smc") {

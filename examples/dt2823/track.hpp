@@ -78,7 +78,7 @@ struct TrackSummary {
 
 [[nodiscard]] inline magctl::Status check(const TrackOptions& o) noexcept {
   const auto bad = [](const char* name, double v, const char* rule) {
-    return magctl::make_error(magctl::ErrorCode::invalid_argument, "dt2823-track: ", name, " = ", v, " ", rule);
+    return magctl::make_error(magctl::ErrorCode::invalid_argument, name, " = ", v, " ", rule);
   };
   if (!std::isfinite(o.amplitude_um) || o.amplitude_um < 0) return bad("amplitude", o.amplitude_um, "must be finite and >= 0 um");
   if (!std::isfinite(o.frequency_hz) || o.frequency_hz < 0 || o.frequency_hz >= o.rate_hz / 2)
@@ -198,16 +198,16 @@ template <AnalogIo A, magctl::Controller C>
 /// The record as CSV: header t_s,r_um,y_um,u_v,faults and one row per tick run (a record that
 /// kept no rows is refused).
 [[nodiscard]] inline magctl::Status write_csv(const char* path, const TrackRecord& rec) noexcept {
-  if (!rec.keep) return magctl::make_error(magctl::ErrorCode::invalid_argument, "dt2823-track: the record kept no rows for ", path);
+  if (!rec.keep) return magctl::make_error(magctl::ErrorCode::invalid_argument, "the record kept no rows for ", path);
   std::FILE* f = std::fopen(path, "w");
-  if (!f) return magctl::make_error(magctl::ErrorCode::io_error, "dt2823-track: cannot write ", path);
+  if (!f) return magctl::make_error(magctl::ErrorCode::io_error, "cannot write ", path);
   std::fprintf(f, "t_s,r_um,y_um,u_v,faults\n");
   for (long k = 0; k < rec.size; ++k) {
     const auto i = std::size_t(k);
     std::fprintf(f, "%.6f,%.6f,%.6f,%.6f,%u\n", rec.t[i], rec.r[i], rec.y[i], rec.u[i], unsigned(rec.faults[i]));
   }
   const bool ok = std::fflush(f) == 0 && !std::ferror(f);
-  if (std::fclose(f) != 0 || !ok) return magctl::make_error(magctl::ErrorCode::io_error, "dt2823-track: error writing ", path);
+  if (std::fclose(f) != 0 || !ok) return magctl::make_error(magctl::ErrorCode::io_error, "error writing ", path);
   return {};
 }
 
