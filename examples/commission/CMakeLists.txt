@@ -7,7 +7,7 @@ endif()
 foreach(tool IN ITEMS commission track)
   add_executable(magctl-${tool} ${tool}.cpp)
   target_link_libraries(magctl-${tool} PRIVATE magctl_sim_fit magctl::io magctl_warnings)
-  install(TARGETS magctl-${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(TARGETS magctl-${tool} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} OPTIONAL)
 endforeach()
 
 if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)

@@ -14,8 +14,9 @@ target_link_libraries(magctl-walkthrough PRIVATE magctl::nlopt magctl_warnings)
 
 add_executable(magctl-identify identify.cpp)
 target_link_libraries(magctl-identify PRIVATE magctl::nlopt magctl::io magctl_warnings)
-# `cmake --install` puts the tools in <prefix>/bin (each tool: one install(TARGETS ... RUNTIME)).
-install(TARGETS magctl-identify RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# `cmake --install` puts the tools that were built in <prefix>/bin (each tool: one install(TARGETS ...
+# RUNTIME ... OPTIONAL): a tool not built is skipped, so building one tool, or none, installs).
+install(TARGETS magctl-identify RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} OPTIONAL)
 
 if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
   # In-process tests of run_identify.

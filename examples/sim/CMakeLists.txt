@@ -11,7 +11,7 @@ target_link_libraries(magctl_sim_fit PRIVATE magctl::io magctl_warnings)
 
 add_executable(magctl-sim main.cpp)
 target_link_libraries(magctl-sim PRIVATE magctl_sim_fit magctl::io magctl_warnings)
-install(TARGETS magctl-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS magctl-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} OPTIONAL)
 
 if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
   # In-process tests: the parser's refusals, the runs against analytic values.

@@ -1,8 +1,34 @@
 # Installs magctl from its build tree into a scratch prefix, then builds and runs the consumer
 # project against it with find_package, and once more through add_subdirectory. When the build
 # has NLopt and nlohmann_json, the consumer must also find magctl::nlopt and magctl::io, and
-# the installed magctl-identify must run.
+# the installed magctl-identify must run. First, a build whose tools were not built installs too.
 file(REMOVE_RECURSE ${WORK})
+
+# The headers-only route of docs/tools.md: a fresh configure with the tools on, nothing built,
+# then `cmake --install`. A tool that was not built is skipped (install(TARGETS ... OPTIONAL));
+# the headers and the package are installed and the install exits 0.
+execute_process(COMMAND ${CMAKE_COMMAND} -S ${MAGCTL_SOURCE} -B ${WORK}/unbuilt -DCMAKE_CXX_COMPILER=${CXX}
+    -DMAGCTL_BUILD_EXAMPLES=ON -DMAGCTL_BUILD_TESTS=OFF -DMAGCTL_BUILD_CHECKS=OFF
+  RESULT_VARIABLE rc OUTPUT_QUIET)
+if(rc)
+  message(FATAL_ERROR "unbuilt: configure failed (${rc})")
+endif()
+execute_process(COMMAND ${CMAKE_COMMAND} --install ${WORK}/unbuilt --prefix ${WORK}/unbuilt-prefix
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(rc)
+  message(FATAL_ERROR "installing a build whose tools were not built failed (${rc}):\n${err}")
+endif()
+foreach(file IN ITEMS include/magctl/magctl.hpp include/magctl/io/csv.hpp share/cmake/magctl/magctlConfig.cmake
+                      share/cmake/magctl/magctlConfigVersion.cmake share/cmake/magctl/magctlTargets.cmake)
+  if(NOT EXISTS ${WORK}/unbuilt-prefix/${file})
+    message(FATAL_ERROR "installing without the tools built: ${file} missing")
+  endif()
+endforeach()
+file(GLOB tools ${WORK}/unbuilt-prefix/bin/*)
+if(tools)
+  message(FATAL_ERROR "installing without the tools built installed ${tools}")
+endif()
+message(STATUS "unbuilt: headers and package installed, no tool")
 execute_process(COMMAND ${CMAKE_COMMAND} --install ${MAGCTL_BUILD} --prefix ${WORK}/prefix
   RESULT_VARIABLE rc)
 if(rc)
