@@ -77,9 +77,9 @@ foreach(c IN LISTS cases)
         set(limit 3)
       endif()
       # Known miss: 200 Hz at 4 kHz (20 samples a period) on the Terfenol-D rig: the memory's Q,
-      # cut below the third harmonic by the delay margin, leaves 3 % (docs/commissioning.md).
-      if(name STREQUAL "terfenol" AND i EQUAL 2)
-        set(limit 4)
+      # cut near the third harmonic by the delay margin, leaves 2.3 % (docs/commissioning.md).
+      if(name STREQUAL "terfenol" AND i EQUAL 2 AND which STREQUAL "nominal")
+        set(limit 3)
       endif()
       run_tool(out st ${TRACK} --rig ${use_rig} --controller ${WORK}/${name}/controller.json
                --reference ${WORK}/${name}-ref${i}.json --duration 3 --json)

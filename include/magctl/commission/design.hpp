@@ -17,9 +17,11 @@
 ///
 /// ## Memory (Tomizuka, Tsao & Chew 1989; Longman 2000)
 /// P = G/(1 + G C). L = Σ l_i z^{−i} minimises Σ_ω |e^{jωm} L P − 1|² + μ‖l‖² over ω ≤ 1.5 ω_c,
-/// for each lead m; Q is a Blackman-windowed sinc with cutoff ω_c (Q(1) = 1, max |Q| ≤ 1). The
-/// design takes the widest ω_c of a ladder and then the largest gain kr (L ← kr L) for which
-/// max_{ω, g, δ} |Q (1 − e^{jωm} kr L P_{g,δ})| ≤ 1 − margin.
+/// for each lead m; Q is a Blackman-windowed sinc with cutoff ω_c (Q(1) = 1, max |Q| ≤ 1). Of the
+/// pairs (ω_c of a ladder, gain kr: L ← kr L) for which max_{ω, g, δ} |Q (1 − e^{jωm} kr L P_{g,δ})|
+/// ≤ 1 − margin, the design takes the one whose predicted steady error on the references'
+/// harmonics is smallest (per harmonic |1 − Q| / |1 − Q (1 − e^{jωm} kr L P)| of the error the
+/// feedback leaves there; `predicted_residual`).
 
 #include <algorithm>
 #include <cmath>
@@ -450,6 +452,7 @@ struct MemoryDesign {
   std::vector<double> filter, q;
   double worst = 0;         ///< max |Q (1 − e^{jωm} L P)| over the robust set
   double nominal = 0;       ///< the same at the nominal model
+  double predicted = 0;     ///< `predicted_residual` of the targets (0: designed without targets)
   std::string note;
 };
 
@@ -471,15 +474,122 @@ struct MemoryDesign {
   return worst;
 }
 
-/// The memory: widest cutoff of the ladder, then the largest kr, passing the robust small-gain
-/// check with `margin`; `max_lead` from the shortest period it must serve (⌊N⌋ − H − 1).
-/// `others`: models identified from other records of the same rig (another excitation level):
-/// the check holds for each of them too, at delay +0 and +1 — the measured model uncertainty.
+/// What a memory must remove for one reference: the harmonics n ω₀ (rad/sample) of its
+/// fundamental below π, each with the error it is expected to carry without the memory, relative
+/// to the reference's amplitude A (half its range). The reference's own tones R_n, and the
+/// distortion a hysteresis loop adds to each tone R_j at its harmonics: taken as 10 % of the
+/// tone falling as 1/k² (a triangle-like branch shape), so c_n = (R_n + 0.1 Σ_{j | n, j < n}
+/// R_j (j/n)²) / A. The design multiplies c_n by the feedback's sensitivity |1/(1 + G C)|.
+/// `periods`: how many periods a run is judged after (the transient's share of the figure).
+struct MemoryTarget {
+  double omega0 = 0;
+  std::vector<double> weight;  ///< c_1, c_2, … (harmonic n = index + 1)
+  double periods = 0;
+};
+
+/// The target of a reference of fundamental ω₀ (rad/sample) from its samples over a whole
+/// number of periods (R_j by correlation with e^{−j j ω₀ k}).
+[[nodiscard]] inline MemoryTarget memory_target(std::span<const double> samples, double omega0, double periods) {
+  MemoryTarget t;
+  if (!(omega0 > 0 && omega0 < std::numbers::pi / 2) || samples.size() < 4) return t;
+  t.omega0 = omega0;
+  t.periods = periods;
+  const auto harmonics = static_cast<std::size_t>(std::ceil(std::numbers::pi / omega0)) - 1;  // n ω₀ < π
+  std::vector<double> r(harmonics + 1, 0.0);
+  double mean = 0, lo = samples[0], hi = samples[0];
+  for (double v : samples) {
+    mean += v / static_cast<double>(samples.size());
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  const double amplitude = 0.5 * (hi - lo);
+  if (!(amplitude > 0)) return t;
+  for (std::size_t j = 1; j <= harmonics; ++j) {
+    cplx acc = 0;
+    const cplx step = std::polar(1.0, -omega0 * static_cast<double>(j));
+    cplx z = 1;
+    for (std::size_t k = 0; k < samples.size(); ++k, z *= step) acc += (samples[k] - mean) * z;
+    r[j] = std::abs(acc) * 2 / static_cast<double>(samples.size());
+  }
+  double peak = 0;
+  for (double v : r) peak = std::max(peak, v);
+  t.weight.assign(harmonics, 0.0);
+  for (std::size_t j = 1; j <= harmonics; ++j) {
+    if (!(r[j] > 1e-3 * peak)) continue;  // leakage of the window, not a tone
+    t.weight[j - 1] += r[j] / amplitude;
+    for (std::size_t k = 2; j * k <= harmonics; ++k) t.weight[j * k - 1] += 0.1 * r[j] / amplitude / static_cast<double>(k * k);
+  }
+  return t;
+}
+
+/// S(ω) = max over the robust set of |1 − e^{jωm} L P| (+ |e^{jωm} L P| δ(ω) with the measured
+/// uncertainty), on ω_i = π i / grid: the memory is stable over the set when |Q(ω)| S(ω) < 1.
+[[nodiscard]] inline std::vector<double> learning_sensitivity(const LinearModel& m, double kp, double ki,
+                                                              const std::vector<Perturbation>& set,
+                                                              const std::vector<LinearModel>& others,
+                                                              const std::vector<double>& filter, int lead,
+                                                              const Uncertainty* unc, int grid = 1024) {
+  std::vector<double> s(static_cast<std::size_t>(grid + 1), 0.0);
+  for (int i = 0; i <= grid; ++i) {
+    const double w = std::numbers::pi * i / grid;
+    cplx l = 0;
+    for (std::size_t t = 0; t < filter.size(); ++t) l += filter[t] * std::polar(1.0, -w * static_cast<double>(t));
+    l *= std::polar(1.0, w * lead);
+    double worst = 0;
+    for (const auto& p : set) {
+      const cplx lp = l * learning_path(m, kp, ki, p, w);
+      worst = std::max(worst, std::abs(1.0 - lp) + (unc ? std::abs(lp) * unc->at(w) : 0.0));
+    }
+    for (const auto& o : others)
+      for (double d : {0.0, 1.0}) worst = std::max(worst, std::abs(1.0 - l * learning_path(o, kp, ki, Perturbation{1, d}, w)));
+    s[static_cast<std::size_t>(i)] = std::isfinite(worst) ? worst : std::numeric_limits<double>::infinity();
+  }
+  return s;
+}
+
+/// The predicted steady RMS error, relative to the amplitude, of the worst target with a memory
+/// (Q, kr L, m) on the nominal model: harmonic n's error without the memory (the target's
+/// weights, already times the feedback's sensitivity) times |1 − Q| / |1 − Q (1 − e^{jωm} L P)|
+/// plus the transient left after the target's periods, |Q (1 − e^{jωm} L P)|^periods.
+[[nodiscard]] inline double predicted_residual(const LinearModel& m, double kp, double ki, const std::vector<double>& filter,
+                                               int lead, const std::vector<double>& q,
+                                               const std::vector<MemoryTarget>& targets) {
+  double worst = 0;
+  for (const auto& t : targets) {
+    double sum = 0;
+    for (std::size_t k = 0; k < t.weight.size(); ++k) {
+      const double w2 = t.weight[k] * t.weight[k];
+      if (w2 < 1e-12) continue;
+      const double w = t.omega0 * static_cast<double>(k + 1);
+      cplx l = 0;
+      for (std::size_t i = 0; i < filter.size(); ++i) l += filter[i] * std::polar(1.0, -w * static_cast<double>(i));
+      const cplx lp = std::polar(1.0, w * lead) * l * learning_path(m, kp, ki, Perturbation{}, w);
+      const double qv = q_response(q, w);
+      const double loop = std::abs(qv * (1.0 - lp));
+      const double steady = std::abs(1.0 - qv) / std::max(1e-12, std::abs(1.0 - qv * (1.0 - lp)));
+      const double e = loop < 1 ? steady + std::pow(loop, t.periods) : 1e3;
+      sum += w2 * e * e;
+    }
+    worst = std::max(worst, std::sqrt(0.5 * sum));
+  }
+  return worst;
+}
+
+/// The memory. For each cutoff ω_c of the ladder: L, the model inverse fitted up to 1.5 ω_c with
+/// the lead of the smallest residual, and the Blackman Q of that cutoff; for each gain kr the
+/// robust small-gain check with `margin`. Without `targets`: the widest cutoff, then the largest
+/// kr, that passes (kr ≥ 0.45 first). With targets (the references' harmonics): of all that
+/// pass, the smallest `predicted_residual` — a reference's high harmonics may favour a wider Q
+/// at a smaller kr, a slow one the larger kr.
+/// `max_lead` from the shortest period it must serve (⌊N⌋ − H − 1). `others`: models identified
+/// from other records of the same rig (another excitation level): the check holds for each of
+/// them too, at delay +0 and +1 — the measured model uncertainty.
 [[nodiscard]] inline MemoryDesign design_memory(const LinearModel& m, double kp, double ki, int max_lead,
                                                 const std::vector<LinearModel>& others = {},
                                                 const Uncertainty* unc = nullptr, int taps = 32, int q_half = 16,
-                                                double margin = 0.03) {
+                                                double margin = 0.03, const std::vector<MemoryTarget>& targets = {}) {
   MemoryDesign best;
+  double best_score = std::numeric_limits<double>::infinity();
   const double ladder[] = {0.5, 0.45, 0.4, 0.36, 0.32, 0.28, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
   const double gains[] = {0.8, 0.6, 0.45, 0.33, 0.25};
   // The set adds 1.5 samples of delay at nominal gain: one for the loop's, half a sample for the
@@ -488,18 +598,23 @@ struct MemoryDesign {
   auto set = robust_set();
   set.push_back({1, 1.5});
   max_lead = std::clamp(max_lead, 0, 64);
-  // Two passes: first only gains kr >= 0.45 (a period's error falls by about 1 − kr: slow
-  // references need it), then any gain of the list.
-  for (int pass = 0; pass < 2; ++pass)
-  for (const double frac : ladder) {
-    const double wc = frac * std::numbers::pi;
-    const auto q = design_q(wc, q_half);
-    // L by least squares for each lead; keep the lead with the smallest residual.
+  const bool targeted = !targets.empty();
+  // The error each harmonic carries without the memory: the target's share times the feedback's
+  // sensitivity there.
+  std::vector<MemoryTarget> felt = targets;
+  for (auto& t : felt)
+    for (std::size_t k = 0; k < t.weight.size(); ++k) {
+      const double w = t.omega0 * static_cast<double>(k + 1);
+      const cplx g = m.response(w);
+      t.weight[k] *= std::abs(1.0 / (1.0 + g * feedback_response(kp, ki, w)));
+    }
+  std::vector<std::vector<double>> fits;  // L per ladder step (unit gain)
+  std::vector<int> leads;
+  const auto fit_l = [&](double wc, int& best_m) {
     const int grid = 256;
     const double band = std::min(std::numbers::pi, 1.5 * wc);
     double best_res = std::numeric_limits<double>::infinity();
     std::vector<double> best_l;
-    int best_m = 0;
     for (int lead = 0; lead <= max_lead; ++lead) {
       const auto n = static_cast<std::size_t>(taps);
       std::vector<double> mm(n * n, 0.0), v(n, 0.0);
@@ -530,29 +645,54 @@ struct MemoryDesign {
         best_m = lead;
       }
     }
-    for (const double kr : gains) {
-      if (pass == 0 && kr < 0.45) break;
-      std::vector<double> l = best_l;
-      for (auto& c : l) c *= kr;
-      double worst = 0;
-      for (const auto& p : set) worst = std::max(worst, small_gain(m, kp, ki, p, l, best_m, q, unc));
-      for (const auto& o : others)
-        for (double d : {0.0, 1.0}) worst = std::max(worst, small_gain(o, kp, ki, Perturbation{1, d}, l, best_m, q));
-      if (worst <= 1 - margin) {
-        best.ok = true;
-        best.cutoff = wc;
-        best.gain = kr;
-        best.lead = best_m;
-        best.filter = l;
-        best.q = q;
-        best.worst = worst;
-        best.nominal = small_gain(m, kp, ki, Perturbation{}, l, best_m, q);
-        best.note = "cutoff " + std::to_string(frac) + " pi, kr = " + std::to_string(kr) + ", lead " + std::to_string(best_m) +
-                    ": max |Q(1 - z^m L P)| = " + std::to_string(worst) + " over gain 0.8/1/1.2 and delay +0/+1" +
-                    (others.empty() ? std::string() : " and the other level's model");
-        return best;
+    return best_l;
+  };
+  const auto accept = [&](double frac, double kr, int lead, std::vector<double> l, std::vector<double> q, double worst) {
+    best.ok = true;
+    best.cutoff = frac * std::numbers::pi;
+    best.gain = kr;
+    best.lead = lead;
+    best.filter = std::move(l);
+    best.q = std::move(q);
+    best.worst = worst;
+    best.nominal = small_gain(m, kp, ki, Perturbation{}, best.filter, lead, best.q);
+    best.note = "cutoff " + std::to_string(frac) + " pi, kr = " +
+                std::to_string(kr) + ", lead " + std::to_string(lead) + ": max |Q(1 - z^m L P)| = " + std::to_string(worst) +
+                " over gain 0.8/1/1.2 and delay +0/+1/+1.5" + (others.empty() ? std::string() : " and the other level's model");
+  };
+  for (int pass = 0; pass < (targeted ? 1 : 2); ++pass)
+    for (std::size_t f = 0; f < std::size(ladder); ++f) {
+      const double frac = ladder[f];
+      const double wc = frac * std::numbers::pi;
+      if (fits.size() <= f) {
+        int lead = 0;
+        fits.push_back(fit_l(wc, lead));
+        leads.push_back(lead);
+      }
+      const auto q_sinc = design_q(wc, q_half);
+      for (const double kr : gains) {
+        if (!targeted && pass == 0 && kr < 0.45) break;
+        std::vector<double> l = fits[f];
+        for (auto& v : l) v *= kr;
+        const auto sens = learning_sensitivity(m, kp, ki, set, others, l, leads[f], unc);
+        double worst = 0;
+        for (std::size_t i = 0; i < sens.size(); ++i)
+          worst = std::max(worst, std::abs(q_response(q_sinc, std::numbers::pi * static_cast<double>(i) /
+                                                                  static_cast<double>(sens.size() - 1))) * sens[i]);
+        if (!(worst <= 1 - margin)) continue;
+        const double score = targeted ? predicted_residual(m, kp, ki, l, leads[f], q_sinc, felt) : 0;
+        if (score < best_score) {
+          best_score = score;
+          accept(frac, kr, leads[f], l, q_sinc, worst);
+        }
+        if (!targeted) return best;
       }
     }
+  if (best.ok) {
+    best.predicted = best_score;
+    best.note += "; predicted steady RMS " + std::to_string(100 * best_score) +
+                 " % of the amplitude (worst reference, on the model, 10 % hysteresis distortion assumed)";
+    return best;
   }
   best.note = "no cutoff of the ladder down to 0.05 pi passes the robust small-gain check";
   return best;

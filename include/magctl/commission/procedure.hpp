@@ -226,7 +226,23 @@ inline std::string fmt(double v, int digits = 4) {
   const int max_lead = max_lead_for(spec, fs);
   const auto& design_record = c.excitation[c.chosen_level];
   c.uncertainty = model_uncertainty(model, design_record.u, design_record.y);
-  c.memory = design_memory(model, c.feedback.kp, 0, max_lead, others, &c.uncertainty);
+  // What the memory must remove: each periodic reference's harmonics (samples over whole periods,
+  // about 2 s of tracking for the transient's share).
+  std::vector<MemoryTarget> targets;
+  for (const auto& r : spec.references) {
+    const double f0 = r.signal.fundamental_hz;
+    if (!(f0 > 0) || fs / f0 > static_cast<double>(DeployedController::max_period) / 2) continue;
+    const double per = fs / f0;
+    const double whole = std::max(1.0, std::ceil(512 / per));
+    auto sig = r.signal;
+    sig.reset();
+    std::vector<double> x(static_cast<std::size_t>(std::llround(whole * per)));
+    for (auto& v : x) v = sig.next();
+    sig.reset();
+    targets.push_back(memory_target(x, 2 * std::numbers::pi * f0 / fs, std::max(1.0, 2 * f0)));
+  }
+  c.memory = design_memory(model, c.feedback.kp, 0, max_lead, others, &c.uncertainty, 32,
+                           static_cast<int>(DeployedController::q_half), 0.03, targets);
   if (c.memory.ok) c.memory.cutoff_hz = c.memory.cutoff * fs / (2 * std::numbers::pi);
   say("memory: " + c.memory.note + (c.memory.ok ? " (Q cutoff " + detail::fmt(c.memory.cutoff_hz) + " Hz)" : ""));
 
