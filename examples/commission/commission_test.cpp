@@ -5,7 +5,10 @@
 // before it) the records hold y(k) = B/A u(k − 1 − d): nk = 1 + d, the same A and B.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <numbers>
+#include <vector>
 #include <string>
 
 #include "magctl/commission/procedure.hpp"
@@ -169,4 +172,56 @@ TEST_CASE("controller file: refusals name the JSON pointer") {
   auto loaded = magctl::io::load_controller_file(j.dump(), "c.json");
   REQUIRE(loaded);
   CHECK_FALSE(magctl::io::controller_params_for<16384, 32, 16>(*loaded, 50));
+}
+
+TEST_CASE("memory target: a reference's tones and the harmonics a hysteresis loop adds to them") {
+  using namespace magctl::commission;
+  // 20 um at 200 Hz sampled at 4 kHz, 10 whole periods: tone 1 only.
+  const double w0 = 2 * std::numbers::pi * 200 / 4000;
+  std::vector<double> x(200);
+  for (std::size_t k = 0; k < x.size(); ++k) x[k] = 5 + 20 * std::sin(w0 * static_cast<double>(k));
+  const auto t = memory_target(x, w0, 400);
+  REQUIRE(t.weight.size() == 9);  // harmonics 1 … 9 lie below the Nyquist angle (10 w0 = pi)
+  CHECK(t.weight[0] == Approx(1.0).epsilon(1e-9));          // R1 / A
+  CHECK(t.weight[1] == Approx(0.1 / 4).epsilon(1e-9));      // 10 % of the tone over k^2
+  CHECK(t.weight[2] == Approx(0.1 / 9).epsilon(1e-9));
+  CHECK(t.weight[8] == Approx(0.1 / 81).epsilon(1e-9));
+  // Two tones 6 at f0 and 3 at 3 f0: harmonic 3 holds the second tone and the first's distortion.
+  std::vector<double> y(400);
+  const double v0 = 2 * std::numbers::pi * 10 / 4000;
+  for (std::size_t k = 0; k < y.size(); ++k)
+    y[k] = 6 * std::sin(v0 * static_cast<double>(k)) + 3 * std::sin(3 * v0 * static_cast<double>(k));
+  double lo = 1e9, hi = -1e9;
+  for (double v : y) {
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  const double a = 0.5 * (hi - lo);
+  const auto u = memory_target(y, v0, 20);
+  CHECK(u.weight[0] == Approx(6 / a).epsilon(1e-9));
+  CHECK(u.weight[2] == Approx((3 + 0.1 * 6 / 9) / a).epsilon(1e-9));
+  CHECK(u.weight[5] == Approx((0.1 * 6 / 36 + 0.1 * 3 / 4) / a).epsilon(1e-9));  // 6 = 6·1 = 2·3
+}
+
+TEST_CASE("predicted residual: no memory leaves the error the feedback leaves; an exact inverse with Q = 1 removes it") {
+  using namespace magctl::commission;
+  LinearModel m;  // y(k) = 0.5 u(k − 1): P = G/(1 + G kp) = 0.5 z^-1 / (1 + 0.5 kp z^-1)
+  m.a = {1.0};
+  m.b = {0.5};
+  m.nk = 1;
+  MemoryTarget t;
+  t.omega0 = 0.2;
+  t.weight = {0.3, 0.04};
+  t.periods = 1e6;
+  const std::vector<double> q_one = {1.0, 0.0};  // Q = 1 (half taps q0, q1)
+  // No memory (Q = 0): each harmonic keeps its weight: sqrt((0.3² + 0.04²)/2).
+  CHECK(predicted_residual(m, 0.0, 0.0, {1.0}, 0, {0.0, 0.0}, {t}) == Approx(std::sqrt((0.09 + 0.0016) / 2)));
+  // A memory that does not contract (Q = 1, L = 0) is never chosen: a large penalty.
+  CHECK(predicted_residual(m, 0.0, 0.0, {0.0}, 0, q_one, {t}) > 100);
+  // kp = 0: P = 0.5 z^-1, L = 2 with lead 1 inverts it exactly: kr = 1 leaves nothing.
+  CHECK(predicted_residual(m, 0.0, 0.0, {2.0}, 1, q_one, {t}) == Approx(0.0).margin(1e-12));
+  // Q = 0.5 flat, kr = 0.5: per harmonic |1 − Q| / |1 − Q (1 − kr)| = 0.5 / 0.75.
+  const std::vector<double> q_half = {0.5, 0.0};
+  CHECK(predicted_residual(m, 0.0, 0.0, {1.0}, 1, q_half, {t}) ==
+        Approx(std::sqrt((0.09 + 0.0016) / 2) * (0.5 / 0.75)));
 }
