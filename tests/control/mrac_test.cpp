@@ -658,6 +658,33 @@ TEMPLATE_TEST_CASE("Mrac: reset returns to the initial state", "[mrac]", float, 
   for (int k = 0; k < 300; ++k) REQUIRE(c.step(S(sine(k + 1)), S(0.5 * sine(k))) == first[static_cast<std::size_t>(k)]);
 }
 
+TEMPLATE_TEST_CASE("Mrac: set_params is all or nothing and keeps the learned gains inside the new box", "[mrac]",
+                   float, double) {
+  using S = TestType;
+  auto p = thesis_params<S>();
+  auto c = made(Mrac<S, 3, 2>::make(p));
+  auto plant = made(magctl::DiscretePlant<S, 2>::make(mou::delay_free_state_space<S>()));
+  S y = plant.output();
+  for (long k = 0; k < 2000; ++k) y = plant.step(c.step(S(sine(k + 1)), y));
+  const auto learned = c.theta();
+  auto bad = p;
+  bad.gain = S(3);
+  const auto st = c.set_params(bad);
+  REQUIRE_FALSE(st.ok());
+  CHECK(mentions(st.error(), "gain"));
+  CHECK(c.theta() == learned);
+  CHECK(c.params().gain == p.gain);
+  auto narrow = p;
+  narrow.theta_max[0] = S(5.5);  // below the learned r0 (≈ 5.7)
+  REQUIRE(learned[0] > S(5.5));
+  REQUIRE(c.set_params(narrow).ok());
+  CHECK(c.theta()[0] == S(5.5));
+  for (std::size_t i = 1; i < 5; ++i) CHECK(c.theta()[i] == learned[i]);
+  CHECK(c.state().hold == c.freeze_window());
+  c.reset();
+  CHECK(c.theta() == narrow.theta0);
+}
+
 TEST_CASE("Mrac: make refuses parameters that break their rules, naming them") {
   using C = Mrac<double, 3, 2>;
   const auto refused = [](C::Params p, const char* name) {

@@ -227,6 +227,20 @@ class ModelReferenceAdaptiveController {
     return ModelReferenceAdaptiveController(p, MeasurementGate<S>::make(p.measurement_range, "").value());
   }
 
+  /// New parameters at run time, all or nothing: on an error nothing changes. The learned θ̂ is
+  /// kept, projected into the new box (`reset` goes to the new θ0); the histories are kept and
+  /// the adaptation is frozen for the new W samples (a new `delay` realigns the regressor).
+  [[nodiscard]] Status set_params(const Params& p) noexcept {
+    MAGCTL_TRY(check(p));
+    params_ = p;
+    gate_ = MeasurementGate<S>::make(p.measurement_range, "").value();
+    bm_ = S(1) + p.model_a[0] + p.model_a[1];
+    window_ = std::max(2, p.delay + std::max(NR, NS) - 1) + 1;
+    for (std::size_t i = 0; i < size; ++i) st_.theta[i] = clamp(st_.theta[i], p.theta_min[i], p.theta_max[i]);
+    st_.hold = std::max(st_.hold, window_);
+    return {};
+  }
+
   /// u(k) from the preview r(k + d) and the measurement y(k) (the reply to u(k − 1)).
   [[nodiscard]] S step(S r, S y) noexcept {
     const Params& p = params_;
