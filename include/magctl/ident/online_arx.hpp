@@ -34,6 +34,13 @@
 ///    but carries no information about B. The monitor sees every valid sample, updated or not.
 ///    The RLS trace bound stays as the second line: even an update that passes the monitor
 ///    cannot push trace P beyond trace_limit·p·δ/λ.
+///    The freeze is not instantaneous: when the excitation stops, the window needs
+///    d ≈ ln(min_input_power/power)/ln μ samples to fall below the floor, and meanwhile P grows
+///    by 1/λ per sample along the unexcited directions, by a factor λ^{−d} =
+///    (power/min_input_power)^{ln λ/ln μ} in all — with μ = λ exactly the ratio of the powers
+///    (tested: ×71 against the bound ×100). A window shorter than the estimator's memory
+///    (μ < λ) freezes sooner and lets P grow less, at the price of a noisier test. Test (ii)
+///    behaves alike in its ratio λ_min(rich)/min_excitation (`excitation()` measures λ_min).
 /// 3. **Innovation gate** (optional, glitch_gate = k < ∞): with s² the forgetting-weighted mean
 ///    of the accepted squared a-priori errors e = y − φᵀθ̂, a sample with e² > k²s² is a
 ///    `glitch` (rejected, and the history restarts: y enters later regressors); after
