@@ -4,9 +4,11 @@
 // first-order plants (d = 1 and d = 2); the thesis's model at 4 kHz with one sample of loop delay
 // tracking a 50 Hz, 20 µm sine to within the dead zone δ (the bound the header derives for d = 1),
 // before and after the plant's gain drops by 30 %, against the fixed-gain controller whose error
-// after the drop is predicted from the closed loop's transfer function; 10⁶ samples of r = 0
-// with bounded noise (and a glitch per 4000 samples) during which the Lyapunov function V never
-// rises and θ stays in its box; refused parameters; no heap in the step.
+// after the drop is predicted from the closed loop's transfer function; the same with bounded
+// noise, to within δ + N̄; behind an exact hysteresis inverse, as on the linear model alone;
+// 10⁶ samples of r = 0 with bounded noise (and a glitch per 4000 samples) during which the
+// Lyapunov function V never rises and θ stays in its box; refused parameters; set_params; no
+// heap in the step.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -567,6 +569,50 @@ std::vector<double> track(C& c, P& plant, long n = 12000) {
 }
 
 }  // namespace
+
+TEMPLATE_TEST_CASE("Mrac: with bounded measurement noise the sine is tracked to within delta + the noise bound",
+                   "[mrac]", float, double) {
+  // With |n| ≤ N̄ and δ = c · 2w̄/(2 − γ), c > 1, each adapting sample lowers V by at least
+  // γ(2 − γ)(1 − 1/c) δ²/(α + φᵀΓφ): finitely many adapt. For d = 1, Am = 1 the identity
+  // ε(k) = y_meas(k) − r(k) holds with the measured y, so after the last update
+  // |r − y_meas| ≤ δ and |r − y| ≤ δ + N̄ for the plant's true output.
+  using S = TestType;
+  auto p = thesis_params<S>();
+  const double nbar = 0.01, c = 1.02, wbar = (1 + 1.2872 + 0.29768) * nbar;
+  const double delta = c * 2 * wbar / (2 - double(p.gain));
+  p.dead_zone = S(delta);
+  auto mrac = made(Mrac<S, 3, 2>::make(p));
+  auto plant = made(magctl::DiscretePlant<S, 2>::make(mou::delay_free_state_space<S>()));
+  std::mt19937_64 g(99);
+  std::uniform_real_distribution<double> noise(-nbar, nbar);
+  S y = plant.output();
+  double worst = 0, n2max = 0;
+  long last_update = -1;
+  std::array<double, 5> phi{};
+  const long n = 40000;  // 10 s
+  for (long k = 0; k < n; ++k) {
+    if (k >= n - 4000) worst = std::max(worst, std::abs(sine(k) - double(y)));
+    const S ym = y + S(noise(g));
+    double n2 = double(p.normalisation);
+    for (std::size_t i = 0; i < 5; ++i) n2 += double(p.weights[i]) * phi[i] * phi[i];
+    const long before = mrac.state().updates;
+    const S u = mrac.step(S(sine(k + 1)), ym);
+    if (mrac.state().updates != before) {
+      last_update = k;
+      n2max = std::max(n2max, n2);
+    }
+    phi = {double(u), phi[0], phi[1], double(ym), phi[3]};
+    y = plant.step(u);
+  }
+  const double gam = double(p.gain);
+  const double bound = lyapunov(p.theta0, thesis_star, p.weights) * n2max / (gam * (2 - gam) * (1 - 1 / c) * delta * delta);
+  INFO("noisy tracking: " << mrac.state().updates << " updates (bound " << bound << "), the last at sample "
+                          << last_update << "; max |r - y| over the last 1 s " << worst << " um (bound "
+                          << delta + nbar << ")");
+  CHECK(double(mrac.state().updates) <= bound);
+  CHECK(last_update < n - 4000);
+  CHECK(worst <= delta + nbar + tol<S>(1e-9, 2e-4));
+}
 
 TEMPLATE_TEST_CASE("Mrac behind a hysteresis inverse (InverseCompensated) adapts as on the linear model alone",
                    "[mrac]", float, double) {

@@ -55,7 +55,8 @@
 /// - **tracking:** for d = 1, u(k − 1) was computed from θ̂(k − 1), so while unclipped
 ///   ε(k) = Am y(k) − Bm r(k) = Am (y − ym)(k): the model-following error is the a-priori error,
 ///   and in steady state |Am (y − ym)| ≤ δ (|y − r| ≤ δ with the one-step model). For d > 1 the
-///   same holds once θ̂ stops moving.
+///   same holds once θ̂ stops moving. With noise and δ = c · 2w̄/(2 − γ), c > 1, updates stop
+///   too (each lowers V by ≥ γ(2 − γ)(1 − 1/c) δ²/(α + φᵀΓφ)) and |r − y| ≤ δ + N̄ after.
 ///
 /// Loop delay and preview (core/timing.hpp, `required_preview`): the controller's design counts
 /// the whole loop (`delay` = d is the record's nk), so its horizon is h = d and the loop has no
