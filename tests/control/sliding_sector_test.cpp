@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -16,6 +17,7 @@
 #include "magctl/control/sliding_sector.hpp"
 #include "magctl/core/concepts.hpp"
 #include "magctl/core/timing.hpp"
+#include "magctl/observe/pole_placement.hpp"
 #include "magctl/sim/prandtl_ishlinskii.hpp"
 #include "support/check.hpp"
 #include "support/ident_allocations.hpp"
@@ -27,6 +29,8 @@ using magctl::test::tol;
 
 static_assert(ControlLaw<SlidingSectorLaw<double, 2>>);
 static_assert(ControlLaw<SlidingSectorLaw<float, 2>>);
+static_assert(ControlLaw<SlidingSectorLaw<double, 5>>);
+static_assert(ControlLaw<SlidingSectorLaw<float, up_to<8>>>);
 static_assert(Controller<ObserverController<LuenbergerObserver<double, 2>, SlidingSectorLaw<double, 2>>>);
 static_assert(Controller<ObserverController<LuenbergerObserver<float, 2>, SlidingSectorLaw<float, 2>>>);
 
@@ -47,8 +51,8 @@ struct ErrorSystem {
   }
 };
 
-template <class S>
-Mat<double, 2, 2> p_of(const SlidingSectorLaw<S, 2>& law) {
+template <class S, int N>
+Mat<double, 2, 2> p_of(const SlidingSectorLaw<S, N>& law) {
   return law.design().P.template cast<double>();
 }
 
@@ -313,6 +317,85 @@ TEMPLATE_TEST_CASE("On the nominal error system V falls by at least gamma x'Qx e
   }
 }
 
+TEMPLATE_TEST_CASE("D = 0 (horizon 3): the law predicts the errors on their way, V falls along the prediction, "
+                   "and the surface then follows it",
+                   "[control][sliding_sector]", float, double) {
+  using S = TestType;
+  const auto model = smc_test::mou::faithful_state_space<S>();  // 5 states, D = 0, ρ = 3
+  const double gamma = 0.5, lambda = 1e4;
+  auto law = made(SlidingSectorLaw<S, 5>::make(model, sector_params<S>(lambda, gamma)));
+  REQUIRE(law.horizon() == 3);
+  constexpr int h = 3;
+  const ErrorSystem es(lambda, 1);
+  const Mat<double, 2, 2> P = p_of(law);
+  // The nominal loop written out: the command of step k produces e(k + h) = v(k), which the
+  // law receives at step k + h + 1; a disturbance in the first 15 steps builds a state.
+  std::array<double, 4000> v_of{};
+  std::array<Vec<double, 2>, 4000> pred{};
+  const Vec<S, 5> xh = Vec<S, 5>::Constant(S(0.1));
+  S u_prev = S(0);
+  int outside = 0;
+  for (int k = 0; k < 400; ++k) {
+    const int src = k - 1 - h;  // the step whose command made e(k − 1)
+    const double e = (src >= 0 ? v_of[std::size_t(src)] : 0.0) + (k < 15 ? 5.0 * std::cos(0.3 * k) : 0.0);
+    const S u = law.step(LawContext<S, 5>{S(ref(k + h)), S(e), S(0), xh, u_prev, k > 0, true});
+    u_prev = u;
+    v_of[std::size_t(k)] = double(law.last_correction());
+    pred[std::size_t(k)] = Vec<double, 2>(double(law.predicted_state()[0]), double(law.predicted_state()[1]));
+    if (k > 20) {
+      const Vec<double, 2>& x = pred[std::size_t(k - 1)];
+      const double v = v_of[std::size_t(k - 1)];
+      const Vec<double, 2> xn = es.phi * x + es.gam * v;
+      INFO("k = " << k);
+      // the prediction advances as the error system does ...
+      CHECK((pred[std::size_t(k)] - xn).norm() <= tol<S>(1e-9, 1e-3) * xn.norm() + tol<S>(1e-18, 1e-9));
+      // ... V falls along it by at least γ x̃ᵀQx̃ ...
+      CHECK(quad(P, xn) - quad(P, x) <= -gamma * quad(es.q, x) + tol<S>(1e-9, 2e-3) * quad(P, x) + 1e-30);
+      outside += v != 0 ? 1 : 0;
+    }
+    if (k > 20 + h) {
+      // ... and h samples later the surface holds what was predicted.
+      const Vec<double, 2>& x = pred[std::size_t(k - h)];
+      const Vec<double, 2> now(double(law.surface().integral()), double(law.surface().error()));
+      CHECK((now - x).norm() <= tol<S>(1e-9, 1e-3) * x.norm() + tol<S>(1e-18, 1e-9));
+    }
+  }
+  CHECK(outside > 10);
+
+  // The closed loop on the model (observer poles 0.4 … 0.6, designed in double as an offline
+  // step would) with the preview required_preview(3, 0): tracks to rounding.
+  std::array<std::complex<double>, 5> z{};
+  for (int i = 0; i < 5; ++i) z[static_cast<std::size_t>(i)] = std::complex<double>(0.4 + 0.05 * i, 0);
+  const Vec<S, 5> gain =
+      made(place_observer_poles<double, 5>(smc_test::mou::faithful_state_space<double>(), z)).template cast<S>();
+  auto make_c = [&](auto lw) {
+    return made(make_observer_controller<Sampling::command_first, 8>(made(LuenbergerObserver<S, 5>::make(model, gain)),
+                                                                     lw, smc_test::mou::command_limits<S>()));
+  };
+  Vec<S, 5> x0;
+  x0 << S(1), S(-1), S(0.2), S(0.1), S(-0.1);
+  auto c = make_c(law);
+  auto plant = made(DiscretePlant<S, 5>::make(model, x0));
+  const Track t = track(c, plant, 8000, 4000);
+  const double ulp = double(std::numeric_limits<S>::epsilon()) * amplitude_um;
+  CHECK(t.finite);
+  CHECK(t.max_abs <= 300 * ulp);
+  // A 10 % weaker plant: beside pure equivalent control (the same loop with v = 0).
+  const auto weak = made(DiscreteStateSpace<S, 5>::make(model.A(), (model.B() * S(0.9)).eval(), model.C(), model.D(),
+                                                        model.sample_time()));
+  auto c1 = make_c(law);
+  SlidingModeParams<S> zp;
+  zp.switching.gain = S(0);
+  auto c2 = make_c(made(SlidingModeLaw<S, 5>::make(model, zp)));
+  auto p1 = made(DiscretePlant<S, 5>::make(weak)), p2 = made(DiscretePlant<S, 5>::make(weak));
+  const Track a = track(c1, p1, 8000, 4000), b = track(c2, p2, 8000, 4000);
+  std::printf("sliding_sector_test (%s): D = 0, h = 3: plant = model max |e| %.3g um (%.1f ulp x amplitude); "
+              "model x 0.9: steady RMS sector %.4g um (max %.4g), pure Ueq %.4g um\n",
+              name_of(S{}), t.max_abs, t.max_abs / ulp, a.rms, a.max_abs, b.rms);
+  CHECK(a.finite);
+  CHECK(a.rms < b.rms);
+}
+
 TEMPLATE_TEST_CASE("SlidingSectorLaw refuses invalid parameters, naming the parameter", "[control][sliding_sector]",
                    float, double) {
   using S = TestType;
@@ -354,10 +437,6 @@ TEMPLATE_TEST_CASE("SlidingSectorLaw refuses invalid parameters, naming the para
   p = sector_params<S>();
   p.integration = static_cast<Integration>(7);
   refused(p, "integration");
-  // D = 0 (the faithful model, horizon 3): refused, and the message says why.
-  auto r5 = SlidingSectorLaw<S, 5>::make(smc_test::mou::faithful_state_space<S>(), sector_params<S>());
-  REQUIRE_FALSE(r5.ok());
-  CHECK(mentions(r5.error(), "horizon h = 3"));
   // The boundary values are accepted: γ = 1 (the sector is the hyperplane), a tiny λ.
   p = sector_params<S>(1000, 1.0);
   CHECK(SlidingSectorLaw<S, 2>::make(model, p).ok());

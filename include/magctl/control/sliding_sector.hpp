@@ -16,10 +16,11 @@
 ///
 /// ## The error system
 /// The command is U(k) = Ueq(k) − v(k)/d, with Ueq the equivalent control of
-/// control/equivalent_control.hpp (a model with D ≠ 0: d = D, horizon 0). With x̂ = x the
-/// model's output is y(k) = r(k) + D·(−v/d), so the error the command produces is exactly
+/// control/equivalent_control.hpp (d = D and horizon h = 0 for D ≠ 0; d = C A^(ρ−1) B and
+/// h = ρ for D = 0). With x̂ = x the model's output is y(k + h) = r(k + h) − v(k), so the error
+/// the command produces is exactly
 ///
-///     e(k) = v(k):   v is the error the law asks for, and v = 0 is pure equivalent control.
+///     e(k + h) = v(k):   v is the error the law asks for, and v = 0 is pure equivalent control.
 ///
 /// The error state is the memory the law keeps of past errors (a `SlidingSurface<S, 1>` with
 /// the integral, whose state is ∫e and the last e):
@@ -30,6 +31,15 @@
 /// with (w₀, w₁) = (T/2, T/2) for the trapezoid (default) and (T, 0) for the rectangle.
 /// Only ι = I(k−1) + w₁ e(k−1) (the integral as it stands before e(k) is added) reaches the
 /// future: Φ x̃ = [ι, 0]ᵀ.
+///
+/// With h ≥ 1 the errors of the last h commands are still on their way when v(k) is chosen; the
+/// law predicts them from the model (a Smith predictor on the error system) and applies the
+/// sector law to the predicted state:
+///
+///     x̃ₚ(k) = Φ^h x̃(k) + Σ_{j<h} Φ^(h−1−j) Γ v_a(k−h+j),   v(k) = v_sector(x̃ₚ(k))
+///
+/// where v_a(i) = d (Ueq(i) − u(i)) is the v the command u(i) actually applied (after the
+/// limiter) asked for. With h = 0, x̃ₚ = x̃. Below, x̃ stands for x̃ₚ.
 ///
 /// ## The Lyapunov function
 /// P is the stabilising solution of the discrete algebraic Riccati equation of the error system
@@ -74,20 +84,20 @@
 /// | P, Q   | 2×2  | Lyapunov matrix (Riccati), state weight                  | P, its derived values ≤ safe_magnitude |
 /// | x̂      | N    | the observer's estimate x̂(k|k−1) (from the context)      |                 |
 ///
-/// Inputs (`LawContext`): r(k) (horizon 0), e(k−1) when valid, x̂(k|k−1), whether to integrate.
-/// Output: U(k), unlimited (the controller limits it). State: the surface's ∫e and e(k−1);
-/// logged: v, Ueq, whether x̃ was in the sector. Feedthrough: none from y(k) (U(k) uses
-/// e(k−1) and x̂(k|k−1)), so no algebraic loop with D ≠ 0.
+/// Inputs (`LawContext`): r(k + h), e(k−1) when valid, x̂(k|k−1), u(k−1) as applied, whether
+/// to integrate. Output: U(k), unlimited (the controller limits it). State: the surface's ∫e and
+/// e(k−1), and the last h applied v (a ring of capacity N, since h ≤ N); logged: v, Ueq, the
+/// predicted state. Feedthrough: none from y(k) (U(k) uses e(k−1) and x̂(k|k−1)), so no
+/// algebraic loop with D ≠ 0.
 ///
-/// Models with D = 0 (horizon h ≥ 1) are refused: there e(k + h) = v(k), the error system
-/// gains an h-sample delay, and this law does not predict across it.
-///
-/// `step` is O(N) (Ueq) + O(1) (one sqrt, two divisions), `noexcept`, allocation-free (fixed-size
-/// 2×2 design, no Eigen temporaries of run-time size); `make` validates every parameter.
-/// Models `ControlLaw`.
+/// `step` is O(N) (Ueq, and the h-step prediction) + one sqrt and two divisions, `noexcept`,
+/// allocation-free (fixed-size 2×2 design, no Eigen temporaries of run-time size); `make`
+/// validates every parameter. Models `ControlLaw`.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 
 #include "magctl/control/control_law.hpp"
@@ -159,9 +169,8 @@ class SlidingSectorLaw {
     MAGCTL_TRY(detail::same_sample_time(who, "sample_time", p.sample_time, model.sample_time()));
     auto eq = EquivalentControl<S, N>::make(model);
     if (!eq) return eq.error();
-    if (eq->horizon() != 0)
-      return make_error(ErrorCode::invalid_argument, who, ": the model has D = 0 (horizon h = ", eq->horizon(),
-                        "): the sector is derived for e(k) = v(k), a model with D != 0 (horizon 0)");
+    if (eq->horizon() > capacity<N>)  // cannot happen: ρ ≤ N
+      return make_error(ErrorCode::invalid_argument, who, ": horizon h = ", eq->horizon(), " exceeds N");
 
     auto design = derive(p);
     if (!design) return design.error();
@@ -181,10 +190,25 @@ class SlidingSectorLaw {
   [[gnu::always_inline]] S step(const LawContext<S, N>& ctx) noexcept {
     if (ctx.error_valid) surface_.update_finite(ctx.error, ctx.integrate);
     const S ueq = eq_.compute(ctx.reference, ctx.estimate);
-    const S v = correction(surface_.integral(), surface_.error());
+    S I = surface_.integral(), e = surface_.error();
+    if (h_ > 0) {
+      // The v the applied u(k−1) asked for; its error arrives h samples from now. Unclipped,
+      // that is the v requested (exactly: d (Ueq − u) would cancel digits in float).
+      head_ = head_ + 1 == h_ ? 0 : head_ + 1;
+      pending_[std::size_t(head_)] = ctx.previous_command == request_ ? v_ : k_.d * (ueq_ - ctx.previous_command);
+      for (int j = 1; j <= h_; ++j) {  // oldest first
+        const int i = head_ + j < h_ ? head_ + j : head_ + j - h_;
+        const S vj = pending_[std::size_t(i)];
+        I += k_.w_prev * e + k_.w_now * vj;
+        e = vj;
+      }
+    }
+    const S v = correction(I, e);
+    pred_ = {I, e};
     ueq_ = ueq;
     v_ = v;
-    return ueq + k_.neg_inv_d * v;
+    request_ = ueq + k_.neg_inv_d * v;
+    return request_;
   }
 
   /// The correction v(x̃) for x̃ = [integral, error] (0 inside the sector).
@@ -217,6 +241,10 @@ class SlidingSectorLaw {
     surface_.reset();
     ueq_ = S(0);
     v_ = S(0);
+    request_ = S(0);
+    pending_.fill(S(0));
+    head_ = 0;
+    pred_ = {S(0), S(0)};
   }
 
   /// Bounds ∫e by what errors up to `error_span` can need (`SlidingSurface::bound_integral`:
@@ -237,26 +265,30 @@ class SlidingSectorLaw {
   [[nodiscard]] S last_equivalent_control() const noexcept { return ueq_; }
   /// v of the last step: the error the command asks for (0 inside the sector).
   [[nodiscard]] S last_correction() const noexcept { return v_; }
+  /// The state the last v was computed for: [∫e, e], predicted h samples ahead (x̃ itself for h = 0).
+  [[nodiscard]] const std::array<S, 2>& predicted_state() const noexcept { return pred_; }
 
  private:
   struct Coeffs {
-    S inv_t, w_prev, c_ii, c_ee, c_ie, beta, h, neg_inv_d;
+    S inv_t, w_prev, w_now, c_ii, c_ee, c_ie, beta, h, neg_inv_d, d;
   };
 
   SlidingSectorLaw(const Params& p, const Design& d, const EquivalentControl<S, N>& eq, const Surface& s,
                    S sample_time) noexcept
-      : p_(p), d_(d), eq_(eq), surface_(s), sample_time_(sample_time) {
+      : p_(p), d_(d), eq_(eq), surface_(s), sample_time_(sample_time), h_(eq.horizon()) {
     const S w = d.w_prev;
     const S a = w * d.P(0, 0) - d.P(0, 1);
     const S b = w * w * d.P(0, 0) - S(2) * w * d.P(0, 1) + d.P(1, 1);
     k_.inv_t = S(1) / p.sample_time;
     k_.w_prev = w;
+    k_.w_now = d.w_now;
     k_.c_ii = p.decrease * d.Q(0, 0);
     k_.c_ee = p.decrease * d.Q(1, 1) - b;
     k_.c_ie = S(2) * a;
     k_.beta = d.beta;
     k_.h = d.h;
     k_.neg_inv_d = S(-1) / eq.input_gain();
+    k_.d = eq.input_gain();
   }
 
   /// P by structure-preserving doubling (Chu, Fan & Lin 2005) in double, and the values the
@@ -326,8 +358,13 @@ class SlidingSectorLaw {
   // state
   Surface surface_;
   S sample_time_;
+  int h_;
   S ueq_ = S(0);
   S v_ = S(0);
+  S request_ = S(0);
+  std::array<S, std::size_t(capacity<N>)> pending_{};  // the last h applied v (a ring)
+  int head_ = 0;
+  std::array<S, 2> pred_{};
 };
 
 /// Parameters of the sliding-sector law (an alias in the style of the other laws).
