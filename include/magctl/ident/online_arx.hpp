@@ -22,8 +22,9 @@
 ///        R(t) = μ R(t−1) + (1 − μ) φ(t) φ(t)ᵀ          (window ≈ 1/(1 − μ) samples)
 ///
 ///    must show (i) input power R_ii ≥ min_input_power on every u-lag component and (ii)
-///    richness λ_min(D^{−1/2} R D^{−1/2}) > min_excitation, D = diag R (decided exactly by a
-///    Cholesky factorisation of the correlation matrix minus min_excitation·I). Otherwise the
+///    richness λ_min(D^{−1/2} R D^{−1/2}) > min_excitation, D = diag R (decided exactly by an
+///    LDLᵀ factorisation of R − min_excitation·D, congruent to the correlation matrix minus
+///    min_excitation·I: every pivot > 0 iff λ_min exceeds it). Otherwise the
 ///    sample is `frozen`: θ̂ and P are not touched. Why this measure: with λ < 1 and φ confined
 ///    to a subspace, P grows as λ⁻ᵗ in the complementary directions (wind-up). A windowed
 ///    information matrix bounded away from singular is the persistent-excitation condition
@@ -48,10 +49,10 @@
 /// 4. **RLS update** of the running estimate θ̂ (`theta()`), unconstrained: it is the minimiser
 ///    of the exponentially weighted criterion of ident/rls.hpp.
 /// 5. **Physical check** of the updated θ̂: A(z) stable with every root |z| < 1 − stability_margin
-///    (Schur–Cohn, core/spectral.hpp: O(na²), no eigenvalues), b0 of the expected sign with
-///    sign·b0 ≥ b0_min (a b0 near zero leaves the model without a usable input gain), and with
+///    (Jury's closed form for na ≤ 2, Schur–Cohn, core/spectral.hpp, above: O(na²), no
+///    eigenvalues), b0 of the expected sign with sign·b0 ≥ b0_min (a b0 near zero leaves the model without a usable input gain), and with
 ///    the `MinimumPhase` policy every zero of B, roots of b0 z^{nb−1} + … + b_{nb−1}, at |z| <
-///    1 − zero_margin (Schur–Cohn again). If the check passes (and the warm-up of `warmup`
+///    1 − zero_margin (the same test on B). If the check passes (and the warm-up of `warmup`
 ///    updates is over) θ̂ becomes `last_good()`. If not, `last_good()` keeps the last accepted
 ///    estimate — the published model reverts to it — and the sample is flagged `projected`.
 ///    The running estimate is left free so that it can come back when the data do; the
@@ -71,7 +72,7 @@
 /// Timing: `update(u, y)` takes u(t) and y(t) of the same sample t (docs/timing.md: the record
 /// row t); with nk ≥ 1 the newest input does not enter until nk samples later.
 /// `update` is noexcept, allocation-free and O(p³) at worst (the RLS's O(p²), the monitor's
-/// p³/6 Cholesky, the two Schur–Cohn tests) — a fixed count for the compile-time sizes.
+/// p³/6 LDLᵀ, the two root tests) — a fixed count for the compile-time sizes.
 /// Float and double; the RLS form follows ident/rls.hpp's default for the scalar. Models the
 /// `Estimator` concept.
 
@@ -79,6 +80,7 @@
 #include <array>
 #include <cmath>
 #include <concepts>
+#include <cstddef>
 #include <cstdint>
 #include <limits>
 #include <span>
@@ -105,6 +107,27 @@ struct AnyZeros {};
 
 template <class Z>
 concept ZerosPolicy = std::same_as<Z, MinimumPhase> || std::same_as<Z, AnyZeros>;
+
+namespace detail {
+
+/// True if every root of c[0] zⁿ + c[1] zⁿ⁻¹ + … + c[n] (c[0] ≠ 0) lies strictly inside |z| < r:
+/// closed form for n ≤ 2 (the root −c1/c0; Jury's conditions |q| < 1, |p| < 1 + q for
+/// z² + p z + q scaled to the circle of radius r), Schur–Cohn (core/spectral.hpp) above.
+template <Scalar S, std::size_t K>
+[[nodiscard]] bool roots_inside(const std::array<S, K>& c, S r) noexcept {
+  if constexpr (K == 1) {
+    return is_finite(c[0]);
+  } else if constexpr (K == 2) {
+    return std::abs(c[1]) < r * std::abs(c[0]);  // false for NaN
+  } else if constexpr (K == 3) {
+    const S p = c[1] / (c[0] * r), q = c[2] / (c[0] * (r * r));
+    return std::abs(q) < S(1) && std::abs(p) < S(1) + q;
+  } else {
+    return schur_stable(std::span<const S>(c), r);
+  }
+}
+
+}  // namespace detail
 
 /// Settings of `OnlineArx` (declaration order: designated initialisers follow it).
 template <Scalar S>
@@ -274,12 +297,12 @@ class OnlineArx {
     std::array<S, Na + 1> a{};
     a[0] = S(1);
     for (int i = 0; i < Na; ++i) a[static_cast<std::size_t>(i + 1)] = th[i];
-    if (!schur_stable(std::span<const S>(a), S(1) - params_.stability_margin)) return false;
+    if (!detail::roots_inside(a, S(1) - params_.stability_margin)) return false;
     if (!(params_.b0_sign * th[Na] >= params_.b0_min)) return false;
     if constexpr (std::is_same_v<Zeros, MinimumPhase> && Nb > 1) {
       std::array<S, Nb> b{};
       for (int i = 0; i < Nb; ++i) b[static_cast<std::size_t>(i)] = th[Na + i];
-      if (!schur_stable(std::span<const S>(b), S(1) - params_.zero_margin)) return false;
+      if (!detail::roots_inside(b, S(1) - params_.zero_margin)) return false;
     }
     return true;
   }

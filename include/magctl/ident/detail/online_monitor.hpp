@@ -11,9 +11,10 @@
 /// is tested each sample for
 ///   (1) power: R_ii ≥ min_power for the "input" components i (the regressor entries that the
 ///       input drives: u-lags in ARX, the linear term in PI), and
-///   (2) richness: λ_min(C) ≥ ε for the correlation matrix C = D^{−1/2} R D^{−1/2}, D = diag R,
-///       decided exactly by attempting the Cholesky factorisation of C − εI (it succeeds iff
-///       λ_min(C) > ε): O(p³/6) multiply-adds, no eigenvalues, no heap.
+///   (2) richness: λ_min(C) > ε for the correlation matrix C = D^{−1/2} R D^{−1/2}, D = diag R,
+///       decided exactly by the LDLᵀ factorisation of R − εD, which is congruent to C − εI
+///       (all pivots > 0 iff λ_min(C) > ε): O(p³/6) multiply-adds, p divisions, no square
+///       roots, no eigenvalues, no heap.
 /// (1) carries the units of the signal, (2) is dimensionless: C is unchanged by a scaling of
 /// any regressor component, so one ε serves volts and micrometres alike.
 
@@ -135,28 +136,23 @@ class ExcitationMonitor {
     return exceeds(W(eps_));
   }
 
-  /// True iff λ_min(C) > eps: the Cholesky factorisation of C − εI, C = D^{-1/2} R D^{-1/2}.
+  /// True iff λ_min(C) > eps. C − εI = D^{−1/2}(R − εD)D^{−1/2} is congruent to R − εD, so
+  /// the test is an LDLᵀ factorisation of R − εD with every pivot > 0: no square roots, one
+  /// division per pivot, and no normalisation of R.
   bool exceeds(W eps) const noexcept {
-    std::array<W, P> inv_sd{};
-    for (int i = 0; i < P; ++i) {
-      const W d = W(r_(i, i));
-      if (!(d > W(0)) || !std::isfinite(d)) return false;
-      inv_sd[static_cast<std::size_t>(i)] = W(1) / std::sqrt(d);
-    }
-    std::array<W, P * P> l{};  // l[i*P + k] = L(i, k): rows contiguous for the dot products
+    std::array<W, P * P> l{};  // l[i*P + k] = L(i, k) d_k (unit L times the pivot: one product less)
+    std::array<W, P> inv_d{};
     for (int j = 0; j < P; ++j) {
       const auto uj = static_cast<std::size_t>(j);
-      W diag = W(1) - eps;
-      for (int k = 0; k < j; ++k) diag -= l[uj * P + static_cast<std::size_t>(k)] * l[uj * P + static_cast<std::size_t>(k)];
-      if (!(diag > W(0))) return false;
-      const W ljj = std::sqrt(diag);
-      const W inv = W(1) / ljj;
-      l[uj * P + uj] = ljj;
+      W d = (W(1) - eps) * W(r_(j, j));
+      for (int k = 0; k < j; ++k) d -= l[uj * P + static_cast<std::size_t>(k)] * l[uj * P + static_cast<std::size_t>(k)] * inv_d[static_cast<std::size_t>(k)];
+      if (!(d > W(0)) || !std::isfinite(d)) return false;
+      inv_d[uj] = W(1) / d;
       for (int i = j + 1; i < P; ++i) {
         const auto ui = static_cast<std::size_t>(i);
-        W v = W(r_(i, j)) * inv_sd[ui] * inv_sd[uj];
-        for (int k = 0; k < j; ++k) v -= l[ui * P + static_cast<std::size_t>(k)] * l[uj * P + static_cast<std::size_t>(k)];
-        l[ui * P + uj] = v * inv;
+        W v = W(r_(i, j));
+        for (int k = 0; k < j; ++k) v -= l[ui * P + static_cast<std::size_t>(k)] * l[uj * P + static_cast<std::size_t>(k)] * inv_d[static_cast<std::size_t>(k)];
+        l[ui * P + uj] = v;
       }
     }
     return true;
