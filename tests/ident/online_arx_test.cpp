@@ -452,3 +452,61 @@ TEMPLATE_TEST_CASE("OnlineArx update never allocates", "[ident][online_arx]", fl
   SUCCEED("allocation counting is disabled under AddressSanitizer");
 #endif
 }
+
+TEMPLATE_TEST_CASE("The closed-form root tests agree with the roots themselves", "[ident][online_arx]", float, double) {
+  using S = TestType;
+  // Degree 1 and 2 (Jury's conditions) against the closed-form roots, on a grid that crosses
+  // the circle of radius r; degree 3 goes to Schur–Cohn, checked against Eigen's roots.
+  int disagree = 0, total = 0;
+  for (double r : {1.0, 0.9}) {
+    for (double c1 = -2.5; c1 <= 2.5; c1 += 0.0625) {
+      const bool one = ident::detail::roots_inside(std::array<S, 2>{S(1), S(c1)}, S(r));
+      disagree += one != (std::abs(c1) < r);
+      ++total;
+      for (double c2 = -1.5; c2 <= 1.5; c2 += 0.0625) {
+        const double rho = largest_root(c1, c2);
+        if (std::abs(rho - r) < 1e-6) continue;  // on the circle: either answer is right
+        for (double lead : {1.0, -2.0}) {
+          const bool two = ident::detail::roots_inside(std::array<S, 3>{S(lead), S(lead * c1), S(lead * c2)}, S(r));
+          disagree += two != (rho < r);
+          ++total;
+        }
+      }
+    }
+  }
+  Gaussian g(91);
+  for (int k = 0; k < 2000; ++k) {
+    Eigen::Matrix3d comp = Eigen::Matrix3d::Zero();
+    const double c1 = 1.5 * g(), c2 = 1.5 * g(), c3 = 0.8 * g();
+    comp << -c1, -c2, -c3, 1, 0, 0, 0, 1, 0;
+    const double rho = comp.eigenvalues().cwiseAbs().maxCoeff();
+    if (std::abs(rho - 1) < 1e-4) continue;
+    disagree += ident::detail::roots_inside(std::array<S, 4>{S(1), S(c1), S(c2), S(c3)}, S(1)) != (rho < 1);
+    ++total;
+  }
+  INFO(disagree << " of " << total << " disagree");
+  CHECK(disagree == 0);
+  CHECK(!ident::detail::roots_inside(std::array<S, 3>{S(1), std::numeric_limits<S>::quiet_NaN(), S(0)}, S(1)));
+}
+
+TEMPLATE_TEST_CASE("OnlineArx of third order, nb = 1, nk = 3 (the Schur–Cohn path)", "[ident][online_arx]", float, double) {
+  using S = TestType;
+  // A = (1 − 0.5 q⁻¹)(1 − 0.4 q⁻¹ + 0.3 q⁻²) = 1 − 0.9 q⁻¹ + 0.5 q⁻² − 0.15 q⁻³, B = 2, nk = 3.
+  const std::vector<double> a{-0.9, 0.5, -0.15}, b{2.0};
+  const std::size_t n = 8000;
+  const auto u = white(n, 1.0, 95);
+  const auto y = simulate_arx(u, a, b, 3, 0.0, white(n, 0.05, 96));
+  OnlineArxParams<S> p = settings<S>(0.995);
+  p.nk = 3;
+  p.stability_margin = S(0.05);
+  auto est = made(OnlineArx<S, 3, 1>::make(p));
+  for (std::size_t t = 0; t < n; ++t) {
+    const OnlineFlag f = est.update(S(u[t]), S(y[t]));
+    if (t < 3) CHECK(f == OnlineFlag::filling);  // max(na, nk + nb − 1) = 3 samples of history
+  }
+  const auto& m = est.last_good();
+  CHECK(m.nk == 3);
+  for (int i = 0; i < 3; ++i) CHECK(std::abs(double(m.a[std::size_t(i + 1)]) - a[std::size_t(i)]) < 0.02);
+  CHECK(std::abs(double(m.b[0]) - 2.0) < 0.02);
+  CHECK(est.counts().projected == 0);
+}
