@@ -19,7 +19,10 @@ set(cases
   "ja-off|sim:${RIGS}/ja-off-2k.json|${RIGS}/ja-off-2k.json|-21|15"
   "piezo|sim:${RIGS}/pi-piezo-10k.json|${RIGS}/pi-piezo-10k.json|27.8|10"
   "two-mode|sim:${RIGS}/two-mode-20k.json|${RIGS}/two-mode-20k.json|0|10"
-  "bouc-wen|exec:${BOUC_WEN} --delay 1|exec:${BOUC_WEN} --delay 2|27|10")
+  "bouc-wen|exec:${BOUC_WEN} --delay 1|exec:${BOUC_WEN} --delay 2|27|10"
+  # A fat loop whose gain halves with the amplitude (the two levels' models differ by 1.44):
+  # the memory's check must hold over the measured spread, or one more delay sample diverges.
+  "bouc-wen-fat|exec:${BOUC_WEN} --delay 1 --beta 0.5 --gamma 0.3 --alpha 0.2|exec:${BOUC_WEN} --delay 2 --beta 0.5 --gamma 0.3 --alpha 0.2|10|6")
 
 foreach(c IN LISTS cases)
   string(REPLACE "|" ";" f "${c}")

@@ -595,7 +595,19 @@ struct MemoryTarget {
   // The set adds 1.5 samples of delay at nominal gain: one for the loop's, half a sample for the
   // phase a model misses near the cutoff (a resonance the ARX fit flattens; the hysteresis's
   // amplitude-dependent phase); every member carries the measured uncertainty as well.
-  auto set = robust_set();
+  // The gain range widens to what the other records measured: a hysteretic actuator's gain
+  // depends on the amplitude (the levels' models differ by it), and the memory must hold over it.
+  double g_lo = 0.8, g_hi = 1.2;
+  const double g0 = m.dc_gain();
+  for (const auto& o : others) {
+    const double r = o.dc_gain() / g0;
+    if (!(std::isfinite(r) && r > 0)) continue;
+    g_lo = std::min(g_lo, 0.8 * r);
+    g_hi = std::max(g_hi, 1.2 * r);
+  }
+  std::vector<Perturbation> set;
+  for (double d : {0.0, 1.0})
+    for (double g : {1.0, g_lo, g_hi}) set.push_back({g, d});
   set.push_back({1, 1.5});
   max_lead = std::clamp(max_lead, 0, 64);
   const bool targeted = !targets.empty();
@@ -658,7 +670,8 @@ struct MemoryTarget {
     best.nominal = small_gain(m, kp, ki, Perturbation{}, best.filter, lead, best.q);
     best.note = "cutoff " + std::to_string(frac) + " pi, kr = " +
                 std::to_string(kr) + ", lead " + std::to_string(lead) + ": max |Q(1 - z^m L P)| = " + std::to_string(worst) +
-                " over gain 0.8/1/1.2 and delay +0/+1/+1.5" + (others.empty() ? std::string() : " and the other level's model");
+                " over gain " + std::to_string(g_lo) + "/1/" + std::to_string(g_hi) + " and delay +0/+1/+1.5" +
+                (others.empty() ? std::string() : " and the other level's model");
   };
   for (int pass = 0; pass < (targeted ? 1 : 2); ++pass)
     for (std::size_t f = 0; f < std::size(ladder); ++f) {
