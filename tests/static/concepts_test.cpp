@@ -14,11 +14,13 @@
 #include "magctl/control/equivalent_control.hpp"
 #include "magctl/control/error_feedback.hpp"
 #include "magctl/control/limiter.hpp"
+#include "magctl/control/mrac.hpp"
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/pid.hpp"
 #include "magctl/control/pid_incremental.hpp"
 #include "magctl/control/repetitive.hpp"
 #include "magctl/control/sliding_mode.hpp"
+#include "magctl/control/sliding_sector.hpp"
 #include "magctl/control/sliding_surface.hpp"
 #include "magctl/control/super_twisting.hpp"
 #include "magctl/control/switching.hpp"
@@ -87,6 +89,8 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Controller<Pid<S>>);
   static_assert(Controller<IncrementalPid<S>>);
   static_assert(Controller<LearningController<S, 256, 16, 4>>);
+  static_assert(Controller<ModelReferenceAdaptiveController<S, 3, 2>>);
+  static_assert(Controller<ModelReferenceAdaptiveController<S, 1, 1, 8>>);
   static_assert(Controller<ErrorFeedbackController<Pid<S>>>);
   static_assert(Controller<ErrorFeedbackController<IncrementalPid<S>>>);
   static_assert(Controller<PidController<S>>);
@@ -99,6 +103,7 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Controller<ObserverController<Obs2, SlidingModeLaw<S, 2>>>);
   static_assert(Controller<ObserverController<Obs2, VariableGainSlidingModeLaw<S, 2>>>);
   static_assert(Controller<ObserverController<Obs2, SuperTwistingLaw<S, 2>>>);
+  static_assert(Controller<ObserverController<Obs2, SlidingSectorLaw<S, 2>>>);
   static_assert(Controller<ObserverController<Obs5, SlidingModeLaw<S, 5>>>);
   static_assert(Controller<ObserverController<Obs2, SlidingModeLaw<S, 2>, Sampling::measure_first>>);
   static_assert(Controller<ObserverController<Obs5, SuperTwistingLaw<S, 5>, Sampling::measure_first, 4>>);
@@ -114,6 +119,8 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(ErrorFeedbackLaw<IncrementalPid<S>>);
   static_assert(ControlLaw<SlidingModeLaw<S, 2>>);
   static_assert(ControlLaw<VariableGainSlidingModeLaw<S, 2>>);
+  static_assert(ControlLaw<SlidingSectorLaw<S, 2>>);
+  static_assert(ControlLaw<SlidingSectorLaw<S, 5>>);
   static_assert(ControlLaw<SuperTwistingLaw<S, 2>>);
   static_assert(ControlLaw<SlidingModeLaw<S, 5>>);
   static_assert(ControlLaw<SlidingModeLaw<S, 2, Saturation, 1>>);
@@ -124,6 +131,7 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(SlidingModeLaw<S, 2, Sign, 3>::Surface::order == 3);
   static_assert(!SlidingModeLaw<S, 2>::needs_current_estimate);
   static_assert(!VariableGainSlidingModeLaw<S, 2>::needs_current_estimate);
+  static_assert(!SlidingSectorLaw<S, 2>::needs_current_estimate);
   static_assert(!SuperTwistingLaw<S, 2>::needs_current_estimate);
 
   // ---- Estimator: e.samples() noexcept -> int64, e.reset()
