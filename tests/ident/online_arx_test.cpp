@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
 #include <cstdint>
@@ -9,7 +10,10 @@
 #include <Eigen/Dense>
 
 #include "magctl/core/concepts.hpp"
+#include "magctl/ident/arx.hpp"
 #include "magctl/ident/online_arx.hpp"
+#include "magctl/sim/presets/terfenol.hpp"
+#include "magctl/sim/thermal_actuator.hpp"
 #include "support/check.hpp"
 #include "support/ident_allocations.hpp"
 #include "support/ident_signals.hpp"
@@ -509,4 +513,97 @@ TEMPLATE_TEST_CASE("OnlineArx of third order, nb = 1, nk = 3 (the Schur–Cohn p
   for (int i = 0; i < 3; ++i) CHECK(std::abs(double(m.a[std::size_t(i + 1)]) - a[std::size_t(i)]) < 0.02);
   CHECK(std::abs(double(m.b[0]) - 2.0) < 0.02);
   CHECK(est.counts().projected == 0);
+}
+
+namespace {
+
+constexpr double ja_sample_time = 1.0 / 4000.0;
+
+/// The Terfenol-D preset that warms through an ambient step 20 → 50 °C at `step_time` with a
+/// thermal time constant of 1 s (C_th = 0.2 J/K instead of 40: the same law, 200× faster, so
+/// that the test runs in seconds), no self-heating (the temperature is the closed form).
+sim::ThermalActuatorParams<double> warming(double ambient, double step_time) {
+  sim::ThermalActuatorParams<double> p{};
+  p.actuator = sim::terfenol_actuator(ja_sample_time);
+  p.thermal.coil_resistance = 0;
+  p.thermal.heat_capacity = 0.2;
+  p.thermal.ambient_temperature = ambient;
+  p.thermal.initial_temperature = ambient;
+  if (step_time >= 0) {
+    p.thermal.ambient_steps[0] = {step_time, 50.0};
+    p.thermal.ambient_step_count = 1;
+  }
+  return p;
+}
+
+/// The DC gain of the batch ARX(2, 2, nk = 1) fit (ident/arx.hpp) of the increments Δy, Δu of
+/// `u` through a fresh actuator with `p` (samples [from, to) of the record).
+double batch_gain(const sim::ThermalActuatorParams<double>& p, const std::vector<double>& u, std::size_t from,
+                  std::size_t to, std::uint64_t seed) {
+  auto plant = made(sim::ThermalActuator<double>::make(p));
+  Gaussian noise(seed);
+  std::vector<double> du, dy;
+  double u_prev = 0, y_prev = 0;
+  for (std::size_t k = 0; k < to; ++k) {
+    const double y = plant.step(u[k]) + 0.05 * noise();
+    if (k >= from) {
+      du.push_back(u[k] - u_prev);
+      dy.push_back(y - y_prev);
+    }
+    u_prev = u[k];
+    y_prev = y;
+  }
+  auto fit = made(fit_arx<double>(du, dy, ArxOrders{2, 2, 1, false}));
+  const auto& th = fit.theta;
+  return (th[2] + th[3]) / (1 + th[0] + th[1]);
+}
+
+}  // namespace
+
+TEMPLATE_TEST_CASE("OnlineArx follows the warming Terfenol-D actuator's gain to the batch fit at each temperature",
+                   "[ident][online_arx]", float, double) {
+  using S = TestType;
+  // The actuator of sim/thermal_actuator.hpp loses ≈ 9 % of its gain from 20 to 50 °C
+  // (docs/plants.md) while its rest point moves by ≈ 32 µm. The estimator sees increments
+  // Δu, Δy (A(q)Δy = B(q)Δu: the same A and B, the drifting offset removed) of a command of
+  // random levels in ±3 V held for 10 ms (40 samples): large-signal steps, as the 50 Hz, 3 V
+  // sine whose gain docs/plants.md tabulates (white noise at 4 kHz would see only the
+  // reversible small-signal response, which warming does not lower). The oracle at each temperature is the batch least-squares ARX fit of an actuator
+  // held there, driven by the same command (the same local linear model, fitted offline).
+  const std::size_t n_cold = 60000, n = 180000;  // the ambient steps at 15 s; θ = 50 − 30 e^{−(t−15)/1 s}
+  Gaussian g(97);
+  std::vector<double> u(n);
+  for (std::size_t k = 0; k < n; ++k) u[k] = k % 40 == 0 ? std::clamp(1.5 * g(), -3.0, 3.0) : u[k - (k > 0 ? 1 : 0)];
+  const double g20 = batch_gain(warming(20, -1), u, 10000, n_cold, 98);
+  const double g50 = batch_gain(warming(50, -1), u, n - 50000, n, 99);
+  // A hysteretic plant has no single linear model: the batch fits of 20000-sample windows (the
+  // estimator's memory 1/(1 − λ)) at 20 °C spread about g20. That spread, not the noise, sets
+  // the tolerance.
+  double spread = 0;
+  for (std::size_t from = 10000; from + 20000 <= n_cold; from += 10000)
+    spread = std::max(spread, std::abs(batch_gain(warming(20, -1), u, from, from + 20000, 98) - g20));
+  INFO("batch gains: " << g20 << " at 20 degC, " << g50 << " at 50 degC; spread of 20000-sample windows " << spread);
+  REQUIRE(g50 < 0.93 * g20);  // the drift is there to follow (docs/plants.md: gain ratio 0.906 at 50 °C)
+  REQUIRE(spread < 0.6 * (g20 - g50));
+  auto plant = made(sim::ThermalActuator<double>::make(warming(20, double(n_cold) * ja_sample_time)));
+  auto p = settings<S>(0.99995);  // a memory of ≈ 20000 samples, 500 command levels
+  p.excitation_forgetting = S(0.999);
+  p.min_input_power = S(0.02);  // mean Δu² ≈ 2 · 1.5² / 40 = 0.11
+  auto est = made(Arx<S>::make(p));
+  Gaussian noise(98);
+  double u_prev = 0, y_prev = 0, at_cold = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double y = plant.step(u[k]) + 0.05 * noise();
+    est.update(S(u[k] - u_prev), S(y - y_prev));
+    u_prev = u[k];
+    y_prev = y;
+    if (k == n_cold - 1) at_cold = double(est.last_good().dc_gain());
+  }
+  const double at_warm = double(est.last_good().dc_gain());
+  INFO("online gains: " << at_cold << " before the ambient step, " << at_warm << " at the end (rod at "
+                        << plant.temperature() << " degC)");
+  CHECK(std::abs(at_cold - g20) < 1.5 * spread);
+  CHECK(std::abs(at_warm - g50) < 1.5 * spread);
+  CHECK(at_cold - at_warm > 0.5 * (g20 - g50));
+  CHECK(est.counts().frozen < std::int64_t(n / 100));  // the window's gaps between sparse Δu
 }
