@@ -155,6 +155,40 @@ TEST_CASE("LearningController: the guard trips on one more sample of delay and l
   CHECK(ratio < 1.2);
 }
 
+TEST_CASE("LearningController: a slow drift (an actuator warming up) does not trip the guard") {
+  // y(k + 1) = g(k) u(k − d) + o(k): the offset grows as 3 (k/K)² (the rod's expansion as the
+  // coil's power rises) and the gain falls 20 % over K samples; the command stays inside its
+  // limits (|u| ≤ (4.2 + 3) / 0.8 = 9). The memory (L = 0.5, Q = 1) follows the drift with a lag:
+  // per period the offset moves by Δ = o'(k) N = 6 k N / K², and the error it leaves settles
+  // near Δ / (0.5 g) — 0.0075 at the end (0.003 / 0.4). Its energy grows about 16-fold from the
+  // first quarter to the end, slowly: a drift, not a divergence (the old rule, growth over
+  // `guard_periods` periods to 4 E_min, tripped here and left the feedback alone: e ≈ r + o).
+  const int designed = 2, n_period = 50, total = 100000;
+  auto params = memory(designed + 1);
+  params.guard_floor = 1e-6;  // a sensor noise of 0.001 RMS, as commissioning sets it (its σ²)
+  auto c = Ctl::make(params);
+  REQUIRE(c);
+  std::deque<double> line(static_cast<std::size_t>(designed), 0.0);
+  double y = 0, e2 = 0;
+  int late = 0;
+  for (int k = 0; k < total; ++k) {
+    const double r = reference(k);
+    const double u = c->step(r, y);
+    REQUIRE(std::abs(u) < 9.5);
+    if (k >= total - 20 * n_period) {
+      e2 += (r - y) * (r - y);
+      ++late;
+    }
+    const double x = static_cast<double>(k) / total;
+    line.push_back(u);
+    y = (1 - 0.2 * x) * line.front() + 3 * x * x;
+    line.pop_front();
+  }
+  CHECK_FALSE(c->guard_tripped());
+  const double rms = std::sqrt(e2 / late);
+  CHECK(rms < 0.015);  // 2x the lag estimate
+}
+
 TEST_CASE("LearningController: step allocates nothing") {
   auto c = std::make_unique<Ctl>(Ctl::make(memory(3)).value());
   DelayPlant plant(2);

@@ -29,7 +29,9 @@
 /// seen since the memory started, E_min (not below `guard_floor`, the noise floor's energy, nor
 /// 10⁻¹² of the reference's mean square: numerical dust of an exact fit does not count). When
 /// E_p has grown for `guard_periods` periods in a row and exceeds `guard_ratio` · E_min — or the
-/// memory's output energy has grown for 2 `guard_periods` periods while E_p did not fall — the
+/// memory's output energy has grown for 2 `guard_periods` periods while E_p did not fall — and
+/// the growing energy at least doubled within the last 32 periods (a divergence grows
+/// geometrically; a drift — the actuator warming, its gain and rest point moving — slowly), the
 /// guard trips: learning stops for good (until `reset`), the stored period decays by
 /// `guard_decay` per period (to the feedback alone), `Fault::guard_tripped` stays set.
 ///
@@ -287,6 +289,9 @@ class LearningController {
     prev_e_ = prev_u_ = S(0);
     grow_e_ = grow_u_ = 0;
     e_at_u_grow_ = S(0);
+    hist_e_.fill(S(0));
+    hist_u_.fill(S(0));
+    hist_at_ = 0;
   }
 
   [[nodiscard]] Fault faults() const noexcept { return faults_; }
@@ -355,13 +360,26 @@ class LearningController {
       st_.min_energy = std::min(st_.min_energy, en);
       // An error below 10⁻⁶ of the reference's RMS is numerical dust, never a divergence.
       const S floor = std::max({st_.min_energy, p.guard_floor, S(1e-12) * rn});
-      const bool error_grows = grow_e_ >= p.guard_periods && en > p.guard_ratio * floor;
-      const bool memory_grows = grow_u_ >= 2 * p.guard_periods && en >= e_at_u_grow_ && en > S(2) * floor;
+      // A divergence grows geometrically; a drift (the actuator warming, its gain and rest point
+      // moving) raises the error slowly. Only growth that at least doubles the energy within
+      // the last `guard_window` periods counts.
+      const std::size_t back = std::min<std::size_t>(static_cast<std::size_t>(st_.periods - 1), guard_window);
+      const std::size_t old = (hist_at_ + guard_window - back) % guard_window;
+      const bool fast_e = en > S(2) * hist_e_[old], fast_u = un > S(2) * hist_u_[old];
+      const bool error_grows = grow_e_ >= p.guard_periods && en > p.guard_ratio * floor && fast_e;
+      const bool memory_grows = grow_u_ >= 2 * p.guard_periods && en >= e_at_u_grow_ && en > S(2) * floor && fast_u;
       if (error_grows || memory_grows) st_.tripped = true;
     }
+    hist_e_[hist_at_] = en;
+    hist_u_[hist_at_] = un;
+    hist_at_ = (hist_at_ + 1) % guard_window;
     prev_e_ = en;
     prev_u_ = un;
   }
+
+  static constexpr std::size_t guard_window = 32;
+  std::array<S, guard_window> hist_e_{}, hist_u_{};  // E_p and the memory's energy, the last periods
+  std::size_t hist_at_ = 0;
 
   Params params_{};
   State st_{};
