@@ -6,6 +6,8 @@
 #include "magctl/ident/data.hpp"
 #include "magctl/ident/difference.hpp"
 #include "magctl/ident/poly_model.hpp"
+#include "magctl/ident/online_arx.hpp"
+#include "magctl/ident/online_pi.hpp"
 #include "magctl/ident/rls.hpp"
 #include "magctl/ident/streaming_arx.hpp"
 #include "magctl/ident/pem_types.hpp"

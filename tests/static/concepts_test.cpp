@@ -26,6 +26,8 @@
 #include "magctl/control/switching.hpp"
 #include "magctl/control/variable_gain_smc.hpp"
 #include "magctl/core/concepts.hpp"
+#include "magctl/ident/online_arx.hpp"
+#include "magctl/ident/online_pi.hpp"
 #include "magctl/ident/rls.hpp"
 #include "magctl/ident/streaming_arx.hpp"
 #include "magctl/model/realisation.hpp"
@@ -140,6 +142,10 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Estimator<ident::StreamingArx<S, 0, 1>>);
   static_assert(Estimator<ident::StreamingArx<S, 2, 3>>);
   static_assert(Estimator<ident::StreamingArx<S, 2, 3, true, 4, 8>>);
+  static_assert(Estimator<ident::OnlineArx<S, 2, 2>>);
+  static_assert(Estimator<ident::OnlineArx<S, 3, 1, 4, ident::AnyZeros>>);
+  static_assert(Estimator<ident::OnlinePi<S, 4>>);
+  static_assert(Estimator<ident::OnlinePi<S, 2, false>>);
 
   // ---- Scalar types carried through
   static_assert(std::is_same_v<typename ObserverController<Obs2, SlidingModeLaw<S, 2>>::scalar_type, S>);
