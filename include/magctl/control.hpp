@@ -6,6 +6,7 @@
 #include "magctl/control/pid_incremental.hpp"
 #include "magctl/control/control_law.hpp"
 #include "magctl/control/equivalent_control.hpp"
+#include "magctl/control/adaptive_learning.hpp"
 #include "magctl/control/learning_controller.hpp"
 #include "magctl/control/mrac.hpp"
 #include "magctl/control/observer_controller.hpp"

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <type_traits>
 
+#include "magctl/control/adaptive_learning.hpp"
 #include "magctl/control/compensated.hpp"
 #include "magctl/control/control_law.hpp"
 #include "magctl/control/equivalent_control.hpp"
@@ -91,6 +92,7 @@ constexpr bool all_components_model_their_concepts() {
   static_assert(Controller<Pid<S>>);
   static_assert(Controller<IncrementalPid<S>>);
   static_assert(Controller<LearningController<S, 256, 16, 4>>);
+  static_assert(Controller<AdaptiveLearningController<S, 256, 16, 4>>);
   static_assert(Controller<ModelReferenceAdaptiveController<S, 3, 2>>);
   static_assert(Controller<ModelReferenceAdaptiveController<S, 1, 1, 8>>);
   static_assert(Controller<ErrorFeedbackController<Pid<S>>>);

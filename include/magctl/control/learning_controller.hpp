@@ -244,13 +244,13 @@ class LearningController {
       put(k & mask, u_rc);  // provisional s(k), completed at tick k + m
     }
 
-    const S u_fb = valid ? p.kp * e + st_.integral : st_.last_fb;
+    const S u_fb = valid ? kp_ * e + st_.integral : st_.last_fb;
     const S raw = p.u_bias + u_fb + u_rc;
     const S u = std::clamp(raw, p.u_min, p.u_max);
     const bool sat_hi = raw >= p.u_max, sat_lo = raw <= p.u_min;
     if (sat_hi || sat_lo) f |= Fault::saturated;
     // Conditional integration: not further into a limit.
-    const S di = p.ki * e;
+    const S di = ki_ * e;
     if (valid && !((sat_hi && di > S(0)) || (sat_lo && di < S(0)))) st_.integral += di;
     st_.last_fb = u_fb;
 
@@ -294,6 +294,22 @@ class LearningController {
     hist_at_ = 0;
   }
 
+  /// Scales the loop's gains — kp, ki and the learning filter L — by `s`, for an actuator whose
+  /// gain has moved by 1/s (control/adaptive_learning.hpp does this); the stored memory and the
+  /// integral are kept, so the command does not jump. Between samples; O(MaxFilter), noexcept,
+  /// heap-free. Refused (false, nothing changed) unless s is finite in [1/16, 16] and the scaled
+  /// gains stay finite over the measurement range.
+  [[nodiscard]] bool set_gain_scale(S s) noexcept {
+    if (!std::isfinite(s) || !(s >= S(1) / S(16)) || !(s <= S(16))) return false;
+    const Params& p = params_;
+    const S span = std::isfinite(p.y_max - p.y_min) ? p.y_max - p.y_min : S(1e6);
+    if (!std::isfinite(s * (std::abs(p.kp) + std::abs(p.ki)) * span)) return false;
+    scale_ = s;
+    derive_gains();
+    return true;
+  }
+  [[nodiscard]] S gain_scale() const noexcept { return scale_; }
+
   [[nodiscard]] Fault faults() const noexcept { return faults_; }
   [[nodiscard]] const Params& params() const noexcept { return params_; }
   [[nodiscard]] const State& state() const noexcept { return st_; }
@@ -316,11 +332,18 @@ class LearningController {
     ring_[slot + capacity] = v;
   }
 
-  void derive() noexcept {
+  void derive_gains() noexcept {
     const Params& p = params_;
     filter_taps_ = p.memory ? p.filter_taps : 1;
     for (int i = 0; i < filter_taps_; ++i)
-      lrev_[static_cast<std::size_t>(i)] = p.memory ? p.filter[static_cast<std::size_t>(filter_taps_ - 1 - i)] : S(0);
+      lrev_[static_cast<std::size_t>(i)] = p.memory ? scale_ * p.filter[static_cast<std::size_t>(filter_taps_ - 1 - i)] : S(0);
+    kp_ = scale_ * p.kp;
+    ki_ = scale_ * p.ki;
+  }
+
+  void derive() noexcept {
+    const Params& p = params_;
+    derive_gains();
     if (!p.memory) return;
     const int h = static_cast<int>(QHalf);
     const int n0 = static_cast<int>(std::floor(p.period));
@@ -383,6 +406,7 @@ class LearningController {
 
   Params params_{};
   State st_{};
+  S scale_ = S(1), kp_ = S(0), ki_ = S(0);  // the gains in use: the params' times scale_
   std::array<S, taps> h_{};
   std::array<S, MaxFilter> lrev_{};
   int filter_taps_ = 1;
