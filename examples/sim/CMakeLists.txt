@@ -31,6 +31,14 @@ if(MAGCTL_BUILD_TESTS AND TARGET magctl_catch_main)
     set_tests_properties(sim_scenario_${name} PROPERTIES TIMEOUT 10 PASS_REGULAR_EXPRESSION "RMS\\[um\\]")
   endforeach()
 
+  # The warming runs (docs/adaptive.md, "The laws on the warming actuator"): 60 s each, so not
+  # in scenarios/ (whose glob gives every file 10 s); one test runs them all and checks the
+  # bounds stated in warming_test.cmake.
+  add_test(NAME sim_warming
+    COMMAND ${CMAKE_COMMAND} -DSIM=$<TARGET_FILE:magctl-sim> -DSRC=${CMAKE_CURRENT_SOURCE_DIR}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/warming_test.cmake)
+  set_tests_properties(sim_warming PROPERTIES TIMEOUT 300)
+
   # The program's exit statuses and files: a refused file (2, named key), an unwritable trace
   # (2, nothing written), a trace with the header and duration * fs rows.
   add_test(NAME sim_cli

@@ -14,6 +14,7 @@
 /// and a controller. The first error found is reported; a file either parses completely or not
 /// at all.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -37,7 +38,9 @@ namespace magctl::sim_tool {
 enum class PlantType { preset, transfer_function, state_space, jiles_atherton, prandtl_ishlinskii };
 enum class PresetRealisation { faithful, delay_free };
 enum class ReferenceType { sine, two_sine, square, triangle, chirp, prbs, multisine };
-enum class ControllerType { none, pid, smc, boundary_layer_smc, variable_gain_smc, super_twisting, thesis, file };
+enum class ControllerType {
+  none, pid, smc, boundary_layer_smc, variable_gain_smc, super_twisting, sliding_sector, mrac, thesis, file
+};
 enum class CompensationType { none, inverse_pi };
 
 /// A linear SISO model y = B/F u(t − nk) (coefficients in q⁻¹, F monic after normalisation).
@@ -87,6 +90,10 @@ struct ReferenceSpec {
   int order = 10, hold_samples = 1;                  ///< prbs
   std::uint64_t seed = 1;                            ///< prbs
   std::vector<double> amplitudes_um, frequencies_hz, phases_rad;  ///< multisine
+  /// "amplitude_steps": (time_s, value), times strictly ascending, at most
+  /// `max_amplitude_steps`. The value is the new amplitude_um (sine, square, triangle) or the new
+  /// scale of every amplitude (two_sine, multisine; 1 before the first step).
+  std::vector<std::pair<double, double>> amplitude_steps;
   /// The frequency gain and phase are reported at (0: none).
   double fundamental_hz = 0;
 };
@@ -113,6 +120,14 @@ struct ControllerSpec {
   double k1 = 0, k2 = 0, integrator_limit = std::numeric_limits<double>::infinity();  ///< super_twisting
   std::vector<double> observer_poles_s{-5, -5};       ///< s-plane, 1/s (one per model state; the last repeats)
   ModelSpec model;
+  // sliding_sector (control/sliding_sector.hpp; its lambda is `lambda` above, default 10⁴ there)
+  double error_weight = 1, decrease = 0.5;
+  bool rectangle = false;  ///< "integration": "rectangle" (default "trapezoid")
+  // mrac (control/mrac.hpp; sizes mrac_nr, mrac_ns below)
+  std::optional<int> mrac_delay;                       ///< d; none: the loop's dead time ("auto")
+  std::array<double, 2> model_a{0, 0};
+  std::vector<double> theta0, theta_min, theta_max, weights;  ///< mrac_nr + mrac_ns each
+  double adaptation_gain = 1, normalisation = 1, dead_zone_um = 0.05, leakage = 0;
   std::string file;  ///< {"file": PATH}: a controller file (docs/controller-file.md); magctl-sim reads a relative PATH from the scenario's directory
 };
 
@@ -167,6 +182,19 @@ inline constexpr std::int64_t max_samples = 100'000'000;
 /// The fit's record: Φ holds (operators + 1) doubles per sample (26 MB at 32 plays).
 inline constexpr std::int64_t max_fit_samples = 100'000;
 inline constexpr double default_fit_amplitude_v = 4;
+inline constexpr std::size_t max_amplitude_steps = 8;
+/// The MRAC's sizes: NR command and NS measurement coefficients, enough for the matching of the
+/// thesis's second-order model up to a loop delay of NR − 2 = 2 samples (NR ≥ deg B + d).
+inline constexpr int mrac_nr = 4, mrac_ns = 2;
+inline constexpr int mrac_max_delay = max_preview_samples;
+/// The MRAC's defaults (docs/scenarios.md): r0 starts near the thesis model's b0 and the
+/// rest at 0 but s0 = 1 (the output's own term), inside a box wide enough for the matching gains
+/// of the thesis's model at d = 1 and d = 2 (θ* = [7.56, −7.58, 0.27, 0, 1.29, −0.30] and
+/// [7.56, 2.15, −9.49, 0.35, 1.36, −0.38]); Γ ≈ 1/(typical size)²: u ≈ 2 V, y ≈ 20 µm.
+inline constexpr std::array<double, mrac_nr + mrac_ns> mrac_default_theta0{5, 0, 0, 0, 1, 0};
+inline constexpr std::array<double, mrac_nr + mrac_ns> mrac_default_theta_min{2, -20, -20, -20, -3, -3};
+inline constexpr std::array<double, mrac_nr + mrac_ns> mrac_default_theta_max{20, 20, 20, 20, 3, 3};
+inline constexpr std::array<double, mrac_nr + mrac_ns> mrac_default_weights{0.25, 0.25, 0.25, 0.25, 0.0025, 0.0025};
 
 // ---------------------------------------------------------------------------------------------
 // The parser
@@ -578,12 +606,80 @@ inline ReferenceSpec parse_reference(const nlohmann::json& j, double fs, const s
       break;
     }
   }
+  if (r.type != ReferenceType::chirp && r.type != ReferenceType::prbs) {
+    // From time_s on the amplitude is the step's (a scale of every amplitude for the sums of
+    // tones); the waveform's phase runs on (sim_app.hpp `AmplitudeStepped`).
+    const bool single = r.type == ReferenceType::sine || r.type == ReferenceType::square || r.type == ReferenceType::triangle;
+    const std::string_view value_key = single ? "amplitude_um" : "scale";
+    if (const auto* steps = o.get("amplitude_steps")) {
+      const std::string sp = o.at("amplitude_steps");
+      if (!steps->is_array() || steps->size() > max_amplitude_steps)
+        fail(sp, "must be an array of at most " + std::to_string(max_amplitude_steps) + " steps {\"time_s\", \"" +
+                     std::string(value_key) + "\"}" + (steps->is_array() ? " (got " + std::to_string(steps->size()) + ")" : ""));
+      for (std::size_t i = 0; i < steps->size(); ++i) {
+        Obj so((*steps)[i], sp + "/" + std::to_string(i));
+        const double time = required_number(so, "time_s", Rule::nonnegative);
+        const double value = required_number(so, value_key, Rule::nonnegative);
+        so.finish();
+        if (i > 0 && !(time > r.amplitude_steps.back().first))
+          fail(sp + "/" + std::to_string(i) + "/time_s",
+               "must be later than the step before it (" + show(r.amplitude_steps.back().first) + " s)");
+        r.amplitude_steps.emplace_back(time, value);
+      }
+    }
+  }
   if (const auto* f = o.get("fundamental_hz")) {
     r.fundamental_hz = as_number(*f, o.at("fundamental_hz"), Rule::nonnegative);
     if (r.fundamental_hz > 0) below_nyquist(o.at("fundamental_hz"), r.fundamental_hz);
   }
   o.finish();
   return r;
+}
+
+/// "type": "mrac": the keys of `ModelReferenceAdaptiveParams` (control/mrac.hpp), each rule
+/// checked here so that the refusal names the key.
+inline void parse_mrac(Obj& o, ControllerSpec& c) {
+  constexpr std::size_t n = mrac_nr + mrac_ns;
+  if (const auto* d = o.get("delay")) {
+    if (d->is_string()) {
+      if (d->get<std::string>() != "auto")
+        fail(o.at("delay"), "must be \"auto\" or an integer in [1, " + std::to_string(mrac_max_delay) + "]");
+    } else {
+      c.mrac_delay = static_cast<int>(as_integer(*d, o.at("delay"), 1, mrac_max_delay));
+    }
+  }
+  if (const auto* a = o.get("model_a")) {
+    const auto v = as_numbers(*a, o.at("model_a"), Rule::any, 2, 2);
+    if (!(std::abs(v[1]) < 1) || !(std::abs(v[0]) < 1 + v[1]))
+      fail(o.at("model_a"), "Am = 1 + a1 q^-1 + a2 q^-2 must be stable: |a2| < 1 and |a1| < 1 + a2 (got [" + show(v[0]) +
+                                ", " + show(v[1]) + "])");
+    c.model_a = {v[0], v[1]};
+  }
+  const auto vector = [&](std::string_view key, std::vector<double>& out, const std::array<double, n>& fallback, Rule rule) {
+    out.assign(fallback.begin(), fallback.end());
+    if (const auto* v = o.get(key)) out = as_numbers(*v, o.at(key), rule, n, n);
+  };
+  vector("theta0", c.theta0, mrac_default_theta0, Rule::any);
+  vector("theta_min", c.theta_min, mrac_default_theta_min, Rule::any);
+  vector("theta_max", c.theta_max, mrac_default_theta_max, Rule::any);
+  vector("weights", c.weights, mrac_default_weights, Rule::positive);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::string at = "/" + std::to_string(i);
+    if (c.theta_max[i] < c.theta_min[i])
+      fail(o.at("theta_max") + at, "must be ≥ theta_min[" + std::to_string(i) + "] (" + show(c.theta_min[i]) + ")");
+    if (!(c.theta0[i] >= c.theta_min[i] && c.theta0[i] <= c.theta_max[i]))
+      fail(o.at("theta0") + at, "must lie in [theta_min, theta_max] = [" + show(c.theta_min[i]) + ", " +
+                                    show(c.theta_max[i]) + "] (got " + show(c.theta0[i]) + ")");
+  }
+  if (!(c.theta_min[0] > 0) && !(c.theta_max[0] < 0))
+    fail(o.at("theta_min") + "/0", "[theta_min[0], theta_max[0]] = [" + show(c.theta_min[0]) + ", " + show(c.theta_max[0]) +
+                                       "] must exclude 0 (r0 divides the command; its sign is the actuator's)");
+  number(o, "gain", c.adaptation_gain, Rule::nonnegative);
+  if (!(c.adaptation_gain < 2)) fail(o.at("gain"), "must be in [0, 2) (got " + show(c.adaptation_gain) + ")");
+  number(o, "normalisation", c.normalisation, Rule::positive);
+  number(o, "dead_zone_um", c.dead_zone_um, Rule::nonnegative);
+  number(o, "leakage", c.leakage, Rule::nonnegative);
+  if (!(c.leakage < 1)) fail(o.at("leakage"), "must be in [0, 1) (got " + show(c.leakage) + ")");
 }
 
 inline ControllerSpec parse_controller(const nlohmann::json& j) {
@@ -605,6 +701,8 @@ inline ControllerSpec parse_controller(const nlohmann::json& j) {
                                       {"boundary_layer_smc", ControllerType::boundary_layer_smc},
                                       {"variable_gain_smc", ControllerType::variable_gain_smc},
                                       {"super_twisting", ControllerType::super_twisting},
+                                      {"sliding_sector", ControllerType::sliding_sector},
+                                      {"mrac", ControllerType::mrac},
                                       {"thesis", ControllerType::thesis}});
   const auto observer_part = [&] {
     number(o, "lambda", c.lambda, Rule::positive);
@@ -664,6 +762,18 @@ inline ControllerSpec parse_controller(const nlohmann::json& j) {
       c.k1 = required_number(o, "k1", Rule::positive);
       c.k2 = required_number(o, "k2", Rule::positive);
       if (const auto* v = o.get("integrator_limit")) c.integrator_limit = as_number(*v, o.at("integrator_limit"), Rule::positive);
+      break;
+    case ControllerType::sliding_sector:
+      c.lambda = 10000;  // the law's default (SlidingSectorParams), not the surfaces' 10
+      observer_part();
+      number(o, "error_weight", c.error_weight, Rule::positive);
+      number(o, "decrease", c.decrease, Rule::positive);
+      if (c.decrease > 1) fail(o.at("decrease"), "must be in (0, 1] (got " + show(c.decrease) + ")");
+      if (const auto* i = o.get("integration"))
+        c.rectangle = as_choice<bool>(*i, o.at("integration"), {{"trapezoid", false}, {"rectangle", true}});
+      break;
+    case ControllerType::mrac:
+      parse_mrac(o, c);
       break;
     case ControllerType::thesis:
     case ControllerType::file: break;
@@ -771,6 +881,11 @@ inline Scenario parse_document(const nlohmann::json& doc) {
   s.samples = static_cast<std::int64_t>(n);
   s.plant = parse_plant(o.need("plant"));
   s.reference = parse_reference(o.need("reference"), s.sample_rate_hz);
+  for (std::size_t i = 0; i < s.reference.amplitude_steps.size(); ++i)
+    if (!(s.reference.amplitude_steps[i].first < s.duration_s))
+      fail("/reference/amplitude_steps/" + std::to_string(i) + "/time_s",
+           show(s.reference.amplitude_steps[i].first) + " s is not before the end of the run (duration_s = " +
+               show(s.duration_s) + " s)");
   if (const auto* nz = o.get("noise")) {
     Obj no(*nz, o.at("noise"));
     number(no, "std_um", s.noise_std_um, Rule::nonnegative);
@@ -846,6 +961,8 @@ inline Scenario parse_document(const nlohmann::json& doc) {
     case ControllerType::boundary_layer_smc: return "boundary_layer_smc";
     case ControllerType::variable_gain_smc: return "variable_gain_smc";
     case ControllerType::super_twisting: return "super_twisting";
+    case ControllerType::sliding_sector: return "sliding_sector";
+    case ControllerType::mrac: return "mrac";
     case ControllerType::thesis: return "thesis";
     case ControllerType::file: return "file";
   }

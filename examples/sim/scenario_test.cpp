@@ -1,8 +1,12 @@
 // The scenario parser: every malformed file is refused with the JSON pointer of the key and
-// the rule (table-driven), and a minimal file gets the documented defaults.
+// the rule (table-driven), and a minimal file gets the documented defaults — also for the
+// reference's amplitude_steps and the sliding_sector and mrac controllers.
 #include <catch2/catch.hpp>
 
+#include <array>
+#include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "scenario.hpp"
@@ -227,4 +231,168 @@ TEST_CASE("scenario: a fitted compensation gets the documented defaults and read
   CHECK(s->compensation.fitting.frequency_hz == 2);
   CHECK(s->compensation.fitting.duration_s == 5);
   CHECK(s->compensation.gain == 10);
+}
+
+TEST_CASE("scenario: amplitude_steps, sliding_sector and mrac refuse bad values naming the key") {
+  const std::string sine = R"({"type": "sine", "amplitude_um": 20, "frequency_hz": 50, "amplitude_steps": )";
+  const std::string two = R"({"type": "two_sine", "a1_um": 2, "f1_hz": 40, "a2_um": 1, "f2_hz": 60, "amplitude_steps": )";
+  const auto ctl = [](const std::string& c) { return R"(, "saturation_v": 4, "controller": )" + c; };
+  const std::vector<Malformed> cases{
+      {"steps not an array", scenario_text(ok_plant, sine + "3}", ""),
+       "/reference/amplitude_steps: must be an array of at most 8 steps {\"time_s\", \"amplitude_um\"}"},
+      {"nine steps",
+       scenario_text(ok_plant,
+                     sine + R"([{"time_s": 0, "amplitude_um": 1}, {"time_s": 0.01, "amplitude_um": 1},
+                     {"time_s": 0.02, "amplitude_um": 1}, {"time_s": 0.03, "amplitude_um": 1}, {"time_s": 0.04, "amplitude_um": 1},
+                     {"time_s": 0.05, "amplitude_um": 1}, {"time_s": 0.06, "amplitude_um": 1}, {"time_s": 0.07, "amplitude_um": 1},
+                     {"time_s": 0.08, "amplitude_um": 1}]})",
+                     ""),
+       "/reference/amplitude_steps: must be an array of at most 8 steps {\"time_s\", \"amplitude_um\"} (got 9)"},
+      {"unsorted times",
+       scenario_text(ok_plant, sine + R"([{"time_s": 0.2, "amplitude_um": 1}, {"time_s": 0.1, "amplitude_um": 2}]})", ""),
+       "/reference/amplitude_steps/1/time_s: must be later than the step before it (0.2 s)"},
+      {"equal times",
+       scenario_text(ok_plant, sine + R"([{"time_s": 0.2, "amplitude_um": 1}, {"time_s": 0.2, "amplitude_um": 2}]})", ""),
+       "/reference/amplitude_steps/1/time_s: must be later than the step before it"},
+      {"negative time", scenario_text(ok_plant, sine + R"([{"time_s": -1, "amplitude_um": 1}]})", ""),
+       "/reference/amplitude_steps/0/time_s: must be a finite number ≥ 0 (got -1)"},
+      {"negative amplitude", scenario_text(ok_plant, sine + R"([{"time_s": 0.1, "amplitude_um": -1}]})", ""),
+       "/reference/amplitude_steps/0/amplitude_um: must be a finite number ≥ 0 (got -1)"},
+      {"a step after the run", scenario_text(ok_plant, sine + R"([{"time_s": 0.5, "amplitude_um": 1}]})", ""),
+       "/reference/amplitude_steps/0/time_s: 0.5 s is not before the end of the run (duration_s = 0.5 s)"},
+      {"a sine step with a scale", scenario_text(ok_plant, sine + R"([{"time_s": 0.1, "scale": 2}]})", ""),
+       "/reference/amplitude_steps/0: missing required key \"amplitude_um\""},
+      {"a two_sine step with an amplitude", scenario_text(ok_plant, two + R"([{"time_s": 0.1, "amplitude_um": 2}]})", ""),
+       "/reference/amplitude_steps/0: missing required key \"scale\""},
+      {"a step with an unknown key", scenario_text(ok_plant, two + R"([{"time_s": 0.1, "scale": 2, "phase": 1}]})", ""),
+       "/reference/amplitude_steps/0/phase: unknown key; expected one of time_s, scale"},
+      {"steps on a chirp",
+       scenario_text(ok_plant, R"({"type": "chirp", "amplitude_um": 1, "f0_hz": 1, "f1_hz": 10, "amplitude_steps": []})", ""),
+       "/reference/amplitude_steps: unknown key"},
+      {"sliding_sector decrease > 1", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "decrease": 1.5})")),
+       "/controller/decrease: must be in (0, 1] (got 1.5)"},
+      {"sliding_sector decrease 0", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "decrease": 0})")),
+       "/controller/decrease: must be a finite number > 0 (got 0)"},
+      {"sliding_sector error_weight", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "error_weight": -1})")),
+       "/controller/error_weight: must be a finite number > 0"},
+      {"sliding_sector lambda", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "lambda": 0})")),
+       "/controller/lambda: must be a finite number > 0"},
+      {"sliding_sector integration", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "integration": "euler"})")),
+       "/controller/integration: \"euler\" is not one of trapezoid, rectangle"},
+      {"sliding_sector pole", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "observer_poles_s": [1]})")),
+       "/controller/observer_poles_s/0: an observer pole must be < 0"},
+      {"sliding_sector unknown key", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "sliding_sector", "gain": 1})")),
+       "/controller/gain: unknown key; expected one of type, lambda, observer_poles_s, model, error_weight, decrease, integration"},
+      {"mrac gain 2", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "gain": 2})")),
+       "/controller/gain: must be in [0, 2) (got 2)"},
+      {"mrac unstable model", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "model_a": [-1.5, 0.4]})")),
+       "/controller/model_a: Am = 1 + a1 q^-1 + a2 q^-2 must be stable"},
+      {"mrac model of 3", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "model_a": [0, 0, 0]})")),
+       "/controller/model_a: must hold 2 to 2 numbers (got 3)"},
+      {"mrac delay 0", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "delay": 0})")),
+       "/controller/delay: must be an integer in [1, 8] (got 0)"},
+      {"mrac delay word", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "delay": "loop"})")),
+       "/controller/delay: must be \"auto\" or an integer in [1, 8]"},
+      {"mrac theta0 short", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "theta0": [5, 0, 0, 0, 1]})")),
+       "/controller/theta0: must hold 6 to 6 numbers (got 5)"},
+      {"mrac theta0 outside the box", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "theta0": [5, 0, 0, 0, 4, 0]})")),
+       "/controller/theta0/4: must lie in [theta_min, theta_max] = [-3, 3] (got 4)"},
+      {"mrac box upside down",
+       scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "theta_max": [20, 20, 20, 20, -4, 3]})")),
+       "/controller/theta_max/4: must be ≥ theta_min[4] (-3)"},
+      {"mrac r0 box holds 0",
+       scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "theta_min": [-1, -20, -20, -20, -3, -3]})")),
+       "/controller/theta_min/0: [theta_min[0], theta_max[0]] = [-1, 20] must exclude 0"},
+      {"mrac weight 0", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "weights": [1, 1, 1, 0, 1, 1]})")),
+       "/controller/weights/3: must be a finite number > 0 (got 0)"},
+      {"mrac normalisation", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "normalisation": 0})")),
+       "/controller/normalisation: must be a finite number > 0"},
+      {"mrac dead zone", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "dead_zone_um": -0.1})")),
+       "/controller/dead_zone_um: must be a finite number ≥ 0"},
+      {"mrac leakage 1", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "leakage": 1})")),
+       "/controller/leakage: must be in [0, 1) (got 1)"},
+      {"mrac observer key", scenario_text(ok_plant, ok_ref, ctl(R"({"type": "mrac", "observer_poles_s": [-5]})")),
+       "/controller/observer_poles_s: unknown key; expected one of type, delay, model_a, theta0"},
+  };
+  for (const auto& c : cases) {
+    INFO(c.what << "\n" << c.text);
+    const auto s = parse_scenario(c.text, "case.json");
+    REQUIRE_FALSE(s.ok());
+    INFO("message: " << s.error().message);
+    CHECK(s.error().message.find(c.fragment) != std::string::npos);
+  }
+  // A value JSON text cannot hold (the commissioning tools hand the parser objects built in
+  // code): a non-finite step is refused with its pointer too.
+  nlohmann::json ref = {{"type", "sine"}, {"amplitude_um", 1}, {"frequency_hz", 5}};
+  for (const double bad : {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::quiet_NaN()}) {
+    ref["amplitude_steps"] = {{{"time_s", 0.1}, {"amplitude_um", bad}}};
+    try {
+      (void)detail::parse_reference(ref, 4000);
+      FAIL("a non-finite amplitude was accepted");
+    } catch (const detail::SpecError& e) {
+      CHECK(e.message.find("/reference/amplitude_steps/0/amplitude_um: must be a finite number ≥ 0") != std::string::npos);
+    }
+    ref["amplitude_steps"] = {{{"time_s", bad}, {"amplitude_um", 1}}};
+    try {
+      (void)detail::parse_reference(ref, 4000);
+      FAIL("a non-finite time was accepted");
+    } catch (const detail::SpecError& e) {
+      CHECK(e.message.find("/reference/amplitude_steps/0/time_s: must be a finite number ≥ 0") != std::string::npos);
+    }
+  }
+}
+
+TEST_CASE("scenario: amplitude_steps, sliding_sector and mrac read their keys; absent keys get the documented defaults") {
+  const auto d = parse_scenario(scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "sliding_sector"})"));
+  REQUIRE(d.ok());
+  CHECK(d->reference.amplitude_steps.empty());
+  CHECK(d->controller.lambda == 10000);  // SlidingSectorParams' default
+  CHECK(d->controller.error_weight == 1);
+  CHECK(d->controller.decrease == 0.5);
+  CHECK_FALSE(d->controller.rectangle);
+  CHECK(d->controller.observer_poles_s == std::vector<double>{-5, -5});
+  CHECK(d->controller.model.from_plant);
+  const auto m = parse_scenario(scenario_text(ok_plant, ok_ref, R"(, "controller": {"type": "mrac"})"));
+  REQUIRE(m.ok());
+  CHECK_FALSE(m->controller.mrac_delay.has_value());
+  CHECK(m->controller.model_a == std::array<double, 2>{0, 0});
+  CHECK(m->controller.theta0 == std::vector<double>{5, 0, 0, 0, 1, 0});
+  CHECK(m->controller.theta_min == std::vector<double>{2, -20, -20, -20, -3, -3});
+  CHECK(m->controller.theta_max == std::vector<double>{20, 20, 20, 20, 3, 3});
+  CHECK(m->controller.weights == std::vector<double>{0.25, 0.25, 0.25, 0.25, 0.0025, 0.0025});
+  CHECK(m->controller.adaptation_gain == 1);
+  CHECK(m->controller.normalisation == 1);
+  CHECK(m->controller.dead_zone_um == 0.05);
+  CHECK(m->controller.leakage == 0);
+
+  const auto s = parse_scenario(scenario_text(
+      ok_plant,
+      R"({"type": "triangle", "amplitude_um": 20, "frequency_hz": 50,
+          "amplitude_steps": [{"time_s": 0, "amplitude_um": 5}, {"time_s": 0.25, "amplitude_um": 0}]})",
+      R"(, "controller": {"type": "sliding_sector", "lambda": 300, "error_weight": 2, "decrease": 1,
+                          "integration": "rectangle", "observer_poles_s": [-50]})"));
+  REQUIRE(s.ok());
+  CHECK(s->reference.amplitude_steps == std::vector<std::pair<double, double>>{{0, 5}, {0.25, 0}});
+  CHECK(s->controller.lambda == 300);
+  CHECK(s->controller.error_weight == 2);
+  CHECK(s->controller.decrease == 1);
+  CHECK(s->controller.rectangle);
+  const auto a = parse_scenario(scenario_text(
+      ok_plant,
+      R"({"type": "multisine", "frequencies_hz": [50, 150], "amplitudes_um": [2, 1], "amplitude_steps": [{"time_s": 0.1, "scale": 0.5}]})",
+      R"(, "controller": {"type": "mrac", "delay": 3, "model_a": [-0.5, 0.06], "theta0": [1, 0, 0, 0, 0, 0],
+          "theta_min": [0.5, -1, -1, -1, -1, -1], "theta_max": [2, 1, 1, 1, 1, 1], "weights": [1, 2, 3, 4, 5, 6],
+          "gain": 0.5, "normalisation": 2, "dead_zone_um": 0, "leakage": 0.01})"));
+  REQUIRE(a.ok());
+  CHECK(a->reference.amplitude_steps == std::vector<std::pair<double, double>>{{0.1, 0.5}});
+  CHECK(a->controller.mrac_delay == 3);
+  CHECK(a->controller.model_a == std::array<double, 2>{-0.5, 0.06});
+  CHECK(a->controller.theta0 == std::vector<double>{1, 0, 0, 0, 0, 0});
+  CHECK(a->controller.theta_min[0] == 0.5);
+  CHECK(a->controller.theta_max[5] == 1);
+  CHECK(a->controller.weights[5] == 6);
+  CHECK(a->controller.adaptation_gain == 0.5);
+  CHECK(a->controller.normalisation == 2);
+  CHECK(a->controller.dead_zone_um == 0);
+  CHECK(a->controller.leakage == 0.01);
 }

@@ -47,9 +47,11 @@
 #include "magctl/control/compensated.hpp"
 #include "magctl/control/design.hpp"
 #include "magctl/control/equivalent_control.hpp"
+#include "magctl/control/mrac.hpp"
 #include "magctl/control/observer_controller.hpp"
 #include "magctl/control/pid.hpp"
 #include "magctl/control/sliding_mode.hpp"
+#include "magctl/control/sliding_sector.hpp"
 #include "magctl/control/super_twisting.hpp"
 #include "magctl/control/switching.hpp"
 #include "magctl/control/variable_gain_smc.hpp"
@@ -159,6 +161,52 @@ class AnyReference {
   S offset_ = 0;
 };
 
+/// "amplitude_steps": r(k) = c + a(k) w(k), w the waveform built with unit amplitude (or with
+/// the file's amplitudes, for a sum of tones, and a(k) a scale) and offset 0, a(k) the value of
+/// the last step whose sample k_j = ⌈time_j · fs − 1/4⌉ (the metrics windows' edge rule) is ≤ k.
+/// The waveform runs on across a step: its phase is continuous, only the amplitude jumps. The
+/// runner reads r(k + p) by stepping the reference ahead, so the preview meets a step p samples
+/// before r(k) does.
+struct AmplitudeStep {
+  std::int64_t sample = 0;  ///< k_j
+  S value = 0;              ///< a(k) from k_j on
+};
+
+template <class R>
+class AmplitudeStepped {
+ public:
+  using scalar_type = S;
+  using Step = AmplitudeStep;
+  AmplitudeStepped(R waveform, S initial, std::span<const Step> steps) noexcept
+      : waveform_(std::move(waveform)), initial_(initial), value_(initial) {
+    count_ = std::min(steps.size(), steps_.size());
+    std::copy_n(steps.begin(), count_, steps_.begin());
+  }
+  S step() noexcept {
+    while (next_ < count_ && k_ >= steps_[next_].sample) value_ = steps_[next_++].value;
+    ++k_;
+    return value_ * static_cast<S>(waveform_.step());
+  }
+  void reset() noexcept {
+    waveform_.reset();
+    value_ = initial_;
+    k_ = 0;
+    next_ = 0;
+  }
+
+ private:
+  R waveform_;
+  S initial_, value_;
+  std::array<Step, max_amplitude_steps> steps_{};
+  std::size_t count_ = 0, next_ = 0;
+  std::int64_t k_ = 0;
+};
+
+/// k_j of a step at time_s: the first sample the metrics windows count from time_s on.
+[[nodiscard]] inline std::int64_t step_sample(double time_s, double fs) noexcept {
+  return std::max<std::int64_t>(0, static_cast<std::int64_t>(std::ceil(time_s * fs - 0.25)));
+}
+
 /// "controller": {"type": "none"}: u = g r(k + preview), no feedback.
 class OpenLoop {
  public:
@@ -222,6 +270,8 @@ using RelaySmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Sign>>;
 using LayerSmc = ObserverSmc<SlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
 using VariableGainSmc = ObserverSmc<VariableGainSlidingModeLaw<S, up_to<model_capacity>, Saturation>>;
 using SuperTwistingSmc = ObserverSmc<SuperTwistingLaw<S, up_to<model_capacity>>>;
+using SlidingSectorSmc = ObserverSmc<SlidingSectorLaw<S, up_to<model_capacity>>>;
+using Mrac = ModelReferenceAdaptiveController<S, mrac_nr, mrac_ns, mrac_max_delay>;
 /// {"file": PATH}: a controller file loaded into `io::HostController`, held by pointer (its
 /// period ring is 512 KiB: not a variant alternative by value).
 class FileController {
@@ -237,7 +287,8 @@ class FileController {
 };
 
 using AnyController = std::variant<OpenLoop, Pid<S>, RelaySmc, LayerSmc, VariableGainSmc, SuperTwistingSmc,
-                                   firmware::ThesisController<S>, CompensatedController, FileController>;
+                                   SlidingSectorSmc, Mrac, firmware::ThesisController<S>, CompensatedController,
+                                   FileController>;
 
 // ---------------------------------------------------------------------------------------------
 // Building the parts from the scenario
@@ -456,9 +507,74 @@ struct BuiltPlant {
   return make_error(ErrorCode::invalid_argument, "/plant/type: unknown");
 }
 
+[[nodiscard]] inline Result<AnyReference> build_reference(const Scenario& s);
+
+namespace detail {
+
+/// "amplitude_steps": every step's amplitude must make a valid reference itself; then the
+/// waveform with unit amplitude (sine, square, triangle) or the file's amplitudes (the sums of
+/// tones, scaled), offset 0, behind `AmplitudeStepped`.
+inline Result<AnyReference> stepped_reference(const Scenario& s) {
+  const ReferenceSpec& r = s.reference;
+  const bool single = r.type == ReferenceType::sine || r.type == ReferenceType::square || r.type == ReferenceType::triangle;
+  Scenario probe = s;
+  probe.reference.amplitude_steps.clear();
+  std::array<AmplitudeStep, max_amplitude_steps> steps{};
+  for (std::size_t j = 0; j < r.amplitude_steps.size(); ++j) {
+    const double v = r.amplitude_steps[j].second;
+    probe.reference = r;
+    probe.reference.amplitude_steps.clear();
+    if (single) {
+      probe.reference.amplitude_um = v;
+    } else {
+      probe.reference.amplitude_um = r.amplitude_um * v;
+      probe.reference.a2_um = r.a2_um * v;
+      for (auto& a : probe.reference.amplitudes_um) a *= v;
+    }
+    if (auto made = build_reference(probe); !made)
+      return make_error(made.error().code, "/reference/amplitude_steps/", j, ": ", made.error().message.view());
+    steps[j] = {step_sample(r.amplitude_steps[j].first, s.sample_rate_hz), v};
+  }
+  probe.reference = r;
+  probe.reference.amplitude_steps.clear();
+  probe.reference.offset_um = 0;
+  if (single) probe.reference.amplitude_um = 1;
+  const S initial = single ? S(r.amplitude_um) : S(1);
+  const auto wrap = [&](auto made) -> Result<AnyReference> {
+    if (!made) return at("/reference", made.error());
+    using R = std::decay_t<decltype(*made)>;
+    return AnyReference::of(AmplitudeStepped<R>(std::move(*made), initial,
+                                                std::span<const AmplitudeStep>(steps.data(), r.amplitude_steps.size())),
+                            r.offset_um);
+  };
+  const S t = S(1) / s.sample_rate_hz;
+  const ReferenceSpec& u = probe.reference;
+  switch (r.type) {
+    case ReferenceType::sine:
+      return wrap(sim::Sine<S>::make({.amplitude = 1, .frequency_hz = u.frequency_hz, .sample_time = t, .phase_rad = u.phase_rad}));
+    case ReferenceType::square:
+      return wrap(sim::Square<S>::make({.amplitude = 1, .frequency_hz = u.frequency_hz, .sample_time = t, .phase_rad = u.phase_rad}));
+    case ReferenceType::triangle:
+      return wrap(sim::Triangle<S>::make({.amplitude = 1, .frequency_hz = u.frequency_hz, .sample_time = t, .phase_rad = u.phase_rad}));
+    case ReferenceType::two_sine:
+      return wrap(sim::TwoSine<S>::make({.a1 = u.amplitude_um, .f1 = u.frequency_hz, .a2 = u.a2_um, .f2 = u.f2_hz,
+                                         .phase2_rad = u.phase2_rad, .sample_time = t}));
+    case ReferenceType::multisine:
+      return wrap(sim::Multisine<S, 16>::make({.amplitudes = std::span<const S>(u.amplitudes_um),
+                                               .frequencies_hz = std::span<const S>(u.frequencies_hz),
+                                               .phases_rad = std::span<const S>(u.phases_rad),
+                                               .sample_time = t}));
+    default: break;
+  }
+  return make_error(ErrorCode::invalid_argument, "/reference/amplitude_steps: not for this reference type");
+}
+
+}  // namespace detail
+
 [[nodiscard]] inline Result<AnyReference> build_reference(const Scenario& s) {
   const S t = S(1) / s.sample_rate_hz;
   const ReferenceSpec& r = s.reference;
+  if (!r.amplitude_steps.empty()) return detail::stepped_reference(s);
   const auto wrap = [](auto made, S offset) -> Result<AnyReference> {
     if (!made) return detail::at("/reference", made.error());
     return AnyReference::of(std::move(*made), offset);
@@ -556,7 +672,59 @@ struct BuiltController {
   AnyController controller{OpenLoop(1)};
   int horizon = 0;
   bool model_based = false;
+  /// The horizon counts the whole loop (the MRAC's d): the preview is the horizon itself.
+  bool counts_loop = false;
 };
+
+namespace detail {
+
+/// "type": "mrac": the loop's dead time d from a command to the first measurement it moves —
+/// delay_samples + 1 for the hysteretic plants (their step holds u for one period), plus the
+/// plant's relative degree h for a linear one (its C x(k) + D u(k) is read as y(k + 1)).
+inline Result<int> mrac_delay(const Scenario& s, const std::optional<DesignModel>& plant_model) {
+  if (s.controller.mrac_delay) return *s.controller.mrac_delay;
+  int d = s.delay_samples + 1;
+  const bool linear = s.plant.type == PlantType::preset || s.plant.type == PlantType::transfer_function ||
+                      s.plant.type == PlantType::state_space;
+  if (linear && plant_model) {
+    auto eq = EquivalentControl<S, up_to<model_capacity>>::make(*plant_model);
+    if (!eq) return at("/plant", eq.error());
+    d += eq->horizon();
+  }
+  if (d > mrac_max_delay)
+    return make_error(ErrorCode::invalid_argument, "/controller/delay: the loop's dead time is ", d,
+                      " samples, more than the MRAC's ", mrac_max_delay, "; lower delay_samples");
+  return d;
+}
+
+inline Result<AnyController> mrac(const Scenario& s, int delay, S output_limit) {
+  const ControllerSpec& c = s.controller;
+  if (!std::isfinite(output_limit))
+    return make_error(ErrorCode::invalid_argument, "/saturation_v: the mrac controller needs a finite command limit");
+  typename Mrac::Params p;
+  p.delay = delay;
+  p.model_a = {c.model_a[0], c.model_a[1]};
+  for (std::size_t i = 0; i < Mrac::size; ++i) {
+    p.theta0[i] = c.theta0[i];
+    p.theta_min[i] = c.theta_min[i];
+    p.theta_max[i] = c.theta_max[i];
+    p.weights[i] = c.weights[i];
+  }
+  p.gain = c.adaptation_gain;
+  p.normalisation = c.normalisation;
+  p.dead_zone = c.dead_zone_um;
+  p.leakage = c.leakage;
+  p.limits = {-output_limit, output_limit};
+  if (s.quantisation) {
+    const S range = s.quantisation->full_scale_v * s.quantisation->sensor_um_per_v;
+    p.measurement_range = {-range, range};
+  }
+  auto made = Mrac::make(p);
+  if (!made) return at("/controller", made.error());
+  return AnyController(std::in_place_type<Mrac>, std::move(*made));
+}
+
+}  // namespace detail
 
 /// `output_limit`: the PID's and the observer-based controllers' |output| bound — saturation_v,
 /// or behind a compensation the bound of v that keeps g·v within the actuator's reach.
@@ -608,6 +776,17 @@ struct BuiltController {
       auto made = io::HostController::make_unique(*params);
       if (!made) return make_error(made.error().code, "/controller/file: ", made.error().what());
       out.controller = FileController(std::move(*made));
+      return out;
+    }
+    case ControllerType::mrac: {
+      auto d = detail::mrac_delay(s, plant_model);
+      if (!d) return d.error();
+      auto made = detail::mrac(s, *d, output_limit);
+      if (!made) return made.error();
+      out.controller = std::move(*made);
+      out.horizon = *d;
+      out.model_based = true;
+      out.counts_loop = true;
       return out;
     }
     case ControllerType::thesis: {
@@ -662,6 +841,16 @@ struct BuiltController {
       p.switching.integrator_limit = c.integrator_limit;
       p.switching.sample_time = t;
       made = detail::observer_smc<SuperTwistingLaw<S, up_to<model_capacity>>>(*model, c, p, limits);
+      break;
+    }
+    case ControllerType::sliding_sector: {
+      SlidingSectorParams<S> p;
+      p.lambda = c.lambda;
+      p.error_weight = c.error_weight;
+      p.decrease = c.decrease;
+      p.integration = c.rectangle ? Integration::rectangle : Integration::trapezoid;
+      p.sample_time = t;
+      made = detail::observer_smc<SlidingSectorLaw<S, up_to<model_capacity>>>(*model, c, p, limits);
       break;
     }
     default: break;
@@ -807,11 +996,33 @@ struct SimRecording {
   }
 }
 
+/// The amplitude a window's percentages are of: `reference_amplitude` with the amplitude steps in
+/// force — the largest in effect over the window's samples (the step's own amplitude for a
+/// window that lies between two steps).
+[[nodiscard]] inline S window_amplitude(const Scenario& s, const WindowSpec& w) {
+  const ReferenceSpec& r = s.reference;
+  const S base = reference_amplitude(r);
+  if (r.amplitude_steps.empty()) return base;
+  const bool single = r.type == ReferenceType::sine || r.type == ReferenceType::square || r.type == ReferenceType::triangle;
+  const std::int64_t k0 = step_sample(w.from_s, s.sample_rate_hz);
+  const std::int64_t k1 = std::isfinite(w.to_s) ? step_sample(w.to_s, s.sample_rate_hz) : s.samples;
+  S at_start = single ? base : S(1);
+  S largest = 0;
+  for (const auto& [time, value] : r.amplitude_steps) {
+    const std::int64_t k = step_sample(time, s.sample_rate_hz);
+    if (k <= k0) at_start = value;
+    else if (k < k1) largest = std::max<S>(largest, value);
+  }
+  largest = std::max(largest, at_start);
+  return single ? largest : base * largest;
+}
+
 /// "preview_samples": "auto" — the lag from a command to the true output that the design model
 /// does not hold: h + delay_samples, plus one tick for a linear plant (the runner reads its
 /// C x(k) + D u(k) as y_true(k + 1), sim/closed_loop.hpp). 0 for a controller without a model.
 [[nodiscard]] inline int auto_preview(const Scenario& s, const BuiltController& c) {
   if (!c.model_based) return 0;
+  if (c.counts_loop) return std::min(max_preview_samples, required_preview(c.horizon, 0));
   const bool linear = s.plant.type == PlantType::preset || s.plant.type == PlantType::transfer_function ||
                       s.plant.type == PlantType::state_space;
   return std::min(max_preview_samples, required_preview(c.horizon, s.delay_samples + (linear ? 1 : 0)));
@@ -1026,7 +1237,7 @@ struct RunSink {
   accumulators.reserve(s.windows.size());
   for (const WindowSpec& w : s.windows) {
     sim::MetricOptions<S> mo;
-    mo.amplitude = reference_amplitude(s.reference);
+    mo.amplitude = window_amplitude(s, w);
     mo.window = sim::Window<S>{w.from_s, w.to_s};
     mo.fundamental_hz = s.reference.fundamental_hz;
     mo.u_limit = s.saturation_v;

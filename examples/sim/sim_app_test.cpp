@@ -11,7 +11,9 @@
 #include <fstream>
 #include <numbers>
 #include <sstream>
+#include <limits>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -576,4 +578,142 @@ TEST_CASE("sim: the plot's curves are decimated to min/max per column, the error
   const std::string script = plot_script("d.csv", "o.png", "it's", d);
   CHECK(script.find("set yrange [") != std::string::npos);
   CHECK(script.find("'it''s'") != std::string::npos);  // quotes in a title stay inside the string
+}
+
+namespace {
+
+/// A 0.05 s open-loop run u = 0.5 r(k + 3) on the preset plant, the reference given.
+std::string stepped_scenario(const std::string& reference) {
+  return R"({"name": "steps", "sample_rate_hz": 4000, "duration_s": 0.05, "plant": {"type": "preset"},
+    "reference": )" + reference + R"(, "preview_samples": 3, "controller": {"type": "none", "gain": 0.5},
+    "metrics": [{"from_s": 0, "to_s": 0.01}, {"from_s": 0.01, "to_s": 0.02}, {"from_s": 0}]})";
+}
+
+}  // namespace
+
+TEST_CASE("sim: amplitude_steps change the amplitude from the step's sample on, phase-continuous; the preview meets them early") {
+  // k_j = ⌈time_j fs − 1/4⌉: 0.01 s → 40, 0.02001 s (80.04 samples) → 80, 0.03 s → 120.
+  const double fs = 4000, offset = 10, f = 50;
+  const auto amplitude = [](long k) { return k < 40 ? 20.0 : k < 80 ? 5.0 : k < 120 ? 0.0 : 12.0; };
+  const auto s = parse_scenario(stepped_scenario(R"({"type": "sine", "amplitude_um": 20, "frequency_hz": 50, "offset_um": 10,
+      "amplitude_steps": [{"time_s": 0.01, "amplitude_um": 5}, {"time_s": 0.02001, "amplitude_um": 0},
+                          {"time_s": 0.03, "amplitude_um": 12}]})"));
+  REQUIRE(s.ok());
+  auto r = simulate(*s);
+  REQUIRE(r.ok());
+  REQUIRE(r->r.size() == 200);
+  const auto expected = [&](long k) { return offset + amplitude(k) * std::sin(2 * std::numbers::pi * f * double(k) / fs); };
+  for (long k = 0; k < 200; ++k) {
+    INFO("k = " << k);
+    CHECK(r->r[std::size_t(k)] == Approx(expected(k)).margin(1e-9));
+    // The controller is given r(k + 3): its command meets each step three samples before r does.
+    if (k + 3 < 200) CHECK(r->u_command[std::size_t(k)] == Approx(0.5 * expected(k + 3)).margin(1e-9));
+  }
+  // The percentages are of the amplitude in force: 20 µm, then 5 µm; the whole run's largest, 20.
+  REQUIRE(r->windows.size() == 3);
+  CHECK(r->windows[0].metrics.rms_percent == Approx(100 * r->windows[0].metrics.rms_error / 20).epsilon(1e-12));
+  CHECK(r->windows[1].metrics.rms_percent == Approx(100 * r->windows[1].metrics.rms_error / 5).epsilon(1e-12));
+  CHECK(r->windows[2].metrics.rms_percent == Approx(100 * r->windows[2].metrics.rms_error / 20).epsilon(1e-12));
+
+  // A sum of tones is scaled as a whole: r = c + s(k) (a1 sin(2π f1 kT) + a2 sin(2π f2 kT + φ2)).
+  const auto t = parse_scenario(stepped_scenario(R"({"type": "two_sine", "a1_um": 2, "f1_hz": 40, "a2_um": 1, "f2_hz": 120,
+      "phase2_rad": 0.5, "offset_um": -3, "amplitude_steps": [{"time_s": 0.01, "scale": 0.5}, {"time_s": 0.03, "scale": 3}]})"));
+  REQUIRE(t.ok());
+  auto rt = simulate(*t);
+  REQUIRE(rt.ok());
+  for (long k = 0; k < 200; ++k) {
+    const double kt = double(k) / fs, scale = k < 40 ? 1.0 : k < 120 ? 0.5 : 3.0;
+    const double want = -3 + scale * (2 * std::sin(2 * std::numbers::pi * 40 * kt) +
+                                      std::sin(2 * std::numbers::pi * 120 * kt + 0.5));
+    INFO("k = " << k);
+    CHECK(rt->r[std::size_t(k)] == Approx(want).margin(1e-9));
+  }
+  CHECK(rt->windows[1].metrics.rms_percent == Approx(100 * rt->windows[1].metrics.rms_error / (0.5 * 3)).epsilon(1e-12));
+  CHECK(rt->windows[2].metrics.rms_percent == Approx(100 * rt->windows[2].metrics.rms_error / (3 * 3)).epsilon(1e-12));
+
+  // Square and triangle: the waveform of unit amplitude (sim/reference.hpp, run here on its own)
+  // times the amplitude in force.
+  for (const std::string type : {"square", "triangle"}) {
+    INFO(type);
+    const auto q = parse_scenario(stepped_scenario(R"({"type": ")" + type + R"(", "amplitude_um": 20, "frequency_hz": 50,
+        "phase_rad": 0.3, "offset_um": 10, "amplitude_steps": [{"time_s": 0.01, "amplitude_um": 5}, {"time_s": 0.02001, "amplitude_um": 0},
+                          {"time_s": 0.03, "amplitude_um": 12}]})"));
+    REQUIRE(q.ok());
+    auto rq = simulate(*q);
+    REQUIRE(rq.ok());
+    auto unit_square = magctl::sim::Square<double>::make({.amplitude = 1, .frequency_hz = f, .sample_time = 1 / fs, .phase_rad = 0.3}).value();
+    auto unit_triangle = magctl::sim::Triangle<double>::make({.amplitude = 1, .frequency_hz = f, .sample_time = 1 / fs, .phase_rad = 0.3}).value();
+    for (long k = 0; k < 200; ++k) {
+      const double w = type == "square" ? unit_square.step() : unit_triangle.step();
+      INFO("k = " << k);
+      CHECK(rq->r[std::size_t(k)] == Approx(offset + amplitude(k) * w).margin(1e-9));
+    }
+  }
+  // A step whose amplitude the reference itself refuses is named by its pointer.
+  const auto big = parse_scenario(stepped_scenario(R"({"type": "sine", "amplitude_um": 1, "frequency_hz": 50,
+      "amplitude_steps": [{"time_s": 0.01, "amplitude_um": 1e300}]})"));
+  REQUIRE(big.ok());
+  const auto rb = simulate(*big);
+  REQUIRE_FALSE(rb.ok());
+  CHECK(std::string(rb.error().message.view()).find("/reference/amplitude_steps/0: /reference: Sine: amplitude") != std::string::npos);
+}
+
+TEST_CASE("sim: sliding_sector with plant = model leaves only the start-up error, which the loop's delay sets") {
+  // The faithful preset: y_true(k) = 0 for k ≤ 3 (nk = 3 plus the runner's tick), so e(k) = r(k)
+  // there, the largest r(3) = 20 sin(2π · 3/80). The preview h + 1 = 4 aims every command at
+  // the sample it reaches; the observer starts where the plant does, so x̂ = x, and on the
+  // nominal error system V falls by γ x̃ᵀQx̃ per sample: after the start only rounding is left.
+  const auto s = parse_scenario(R"({"name": "sector", "sample_rate_hz": 4000, "duration_s": 1, "plant": {"type": "preset"},
+    "reference": {"type": "sine", "amplitude_um": 20, "frequency_hz": 50}, "saturation_v": 4,
+    "controller": {"type": "sliding_sector"}, "metrics": [{"from_s": 0, "to_s": 0.1}, {"from_s": 0.5}]})");
+  REQUIRE(s.ok());
+  auto r = simulate(*s, {.samples = false});
+  REQUIRE(r.ok());
+  CHECK(r->preview == 4);
+  CHECK(r->windows[0].metrics.max_error == Approx(20 * std::sin(2 * std::numbers::pi * 3 / 80)).epsilon(1e-9));
+  CHECK(r->windows[1].metrics.max_error <= 1e-9);
+  CHECK_FALSE(r->summary.diverged);
+}
+
+TEST_CASE("sim: mrac's delay counts the loop, its preview is that delay, and on the thesis's model it tracks to its dead zone") {
+  const auto scenario = [](const std::string& plant, int delay, const std::string& rest) {
+    return R"({"name": "mrac", "sample_rate_hz": 4000, "duration_s": 2, "plant": )" + plant +
+           R"(, "reference": {"type": "sine", "amplitude_um": 20, "frequency_hz": 50}, "delay_samples": )" +
+           std::to_string(delay) + rest + R"(, "controller": {"type": "mrac"}, "metrics": [{"from_s": 1.5}]})";
+  };
+  // The loop of tests/control/mrac_test.cpp: the delay-free model (D ≠ 0) read as y(k + 1),
+  // d = 1; the header's bound 3 (d = 1, one-step model, no noise, unclipped): |r − y| ≤ δ = 0.05 µm
+  // once the updates have stopped.
+  const auto nominal = parse_scenario(scenario(R"({"type": "preset", "realisation": "delay_free"})", 0, R"(, "saturation_v": 4)"));
+  REQUIRE(nominal.ok());
+  auto r = simulate(*nominal, {.samples = false});
+  REQUIRE(r.ok());
+  CHECK(r->preview == 1);
+  CHECK(r->windows[0].metrics.max_error <= 0.05);
+  CHECK(r->summary.saturated == 0);
+  // d = delay_samples + 1 + the plant's relative degree: 1 + 1 + 3 with the faithful preset
+  // (nk = 3), 1 + 1 on the Jiles–Atherton plant (its step holds u for one period).
+  for (const auto& [plant, delay, d] : {std::tuple{std::string(R"({"type": "preset"})"), 1, 5},
+                                        std::tuple{std::string(R"({"type": "jiles_atherton"})"), 1, 2},
+                                        std::tuple{std::string(R"({"type": "preset"})"), 4, 8}}) {
+    INFO(plant << " delay " << delay);
+    auto sc = parse_scenario(scenario(plant, delay, R"(, "saturation_v": 4)"));
+    REQUIRE(sc.ok());
+    sc->duration_s = 0.01;
+    sc->samples = 40;
+    sc->windows = {WindowSpec{0, std::numeric_limits<double>::infinity(), "whole run"}};
+    auto run = simulate(*sc, {.samples = false});
+    REQUIRE(run.ok());
+    CHECK(run->preview == d);
+  }
+  const auto refused = [&](const std::string& text, const std::string& fragment) {
+    auto sc = parse_scenario(text);
+    REQUIRE(sc.ok());
+    const auto run = simulate(*sc, {.samples = false});
+    REQUIRE_FALSE(run.ok());
+    CHECK(std::string(run.error().message.view()).find(fragment) != std::string::npos);
+  };
+  refused(scenario(R"({"type": "preset"})", 5, R"(, "saturation_v": 4)"),
+          "/controller/delay: the loop's dead time is 9 samples, more than the MRAC's 8");
+  refused(scenario(R"({"type": "preset"})", 0, ""), "/saturation_v: the mrac controller needs a finite command limit");
 }
