@@ -717,3 +717,38 @@ TEST_CASE("sim: mrac's delay counts the loop, its preview is that delay, and on 
           "/controller/delay: the loop's dead time is 9 samples, more than the MRAC's 8");
   refused(scenario(R"({"type": "preset"})", 0, ""), "/saturation_v: the mrac controller needs a finite command limit");
 }
+
+TEST_CASE("sim: the sliding_sector and mrac runs, and a reference with amplitude_steps, allocate nothing per sample") {
+  for (const std::string controller : {R"({"type": "sliding_sector"})", R"({"type": "mrac", "delay": 3})"}) {
+    INFO(controller);
+    auto s = parse_scenario(R"({"name": "heap", "duration_s": 0.25, "plant": {"type": "jiles_atherton", "thermal": {}},
+      "reference": {"type": "sine", "amplitude_um": 20, "frequency_hz": 50, "offset_um": 10,
+                    "amplitude_steps": [{"time_s": 0.1, "amplitude_um": 10}]},
+      "noise": {"std_um": 0.02}, "quantisation": true, "delay_samples": 1, "saturation_v": 4, "controller": )" +
+                            controller + "}");
+    REQUIRE(s.ok());
+    auto plant = build_plant(*s);
+    REQUIRE(plant.ok());
+    auto ref = build_reference(*s);
+    REQUIRE(ref.ok());
+    auto ctl = build_controller(*s, plant->model, s->saturation_v);
+    REQUIRE(ctl.ok());
+    auto options = loop_options(*s, auto_preview(*s, *ctl));
+    REQUIRE(options.ok());
+    double sum = 0;
+    auto sink = [&sum](const magctl::sim::LoopSample<double>& x) noexcept { sum += x.y_true; };
+    long allocations = -1;
+    magctl::Result<magctl::sim::LoopSummary<double>> summary =
+        magctl::make_error(magctl::ErrorCode::invalid_argument, "not run");
+    {
+      magctl::test::CountingNew guard;
+      summary = std::visit([&](auto& c) { return magctl::sim::run_closed_loop(plant->plant, c, *ref, *options, sink); },
+                           ctl->controller);
+      allocations = guard.count();
+    }
+    REQUIRE(summary.ok());
+    CHECK(summary->samples_run == s->samples);
+    CHECK(std::isfinite(sum));
+    CHECK(allocations == 0);
+  }
+}
