@@ -25,6 +25,11 @@ if(MAGCTL_BUILD_TESTS AND NOT MAGCTL_SANITIZE)  # the rigs are examples/rig's ta
             -DRIGS=${CMAKE_CURRENT_SOURCE_DIR}/rigs -DWORK=${CMAKE_CURRENT_BINARY_DIR}/commission_rigs_work
             -P ${CMAKE_CURRENT_SOURCE_DIR}/commission_cli_test.cmake)
   set_tests_properties(commission_rigs PROPERTIES TIMEOUT 900)
+  add_test(NAME commission_adaptive
+    COMMAND ${CMAKE_COMMAND} -DCOMMISSION=$<TARGET_FILE:magctl-commission> -DTRACK=$<TARGET_FILE:magctl-track>
+            -DRIGS=${CMAKE_CURRENT_SOURCE_DIR}/rigs -DWORK=${CMAKE_CURRENT_BINARY_DIR}/commission_adaptive_work
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/adaptive_cli_test.cmake)
+  set_tests_properties(commission_adaptive PROPERTIES TIMEOUT 600)
 endif()
 
 # The dt2823: and comedi: rigs (hardware_rigs.hpp) use the DT2823 adapter's target (its Comedi

@@ -1,7 +1,11 @@
 // magctl-commission: from a rig to a deployed, verified controller file (docs/commissioning.md).
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <limits>
+#include <numbers>
 #include <cstdio>
 #include <ctime>
 #include <iostream>
@@ -22,13 +26,14 @@ using magctl::commission::tool::Failure;
 namespace t = magctl::commission::tool;
 
 constexpr std::string_view usage =
-    "usage: magctl-commission --rig RIG --spec SPEC.json --out DIR [--progress] [--timeout S]\n"
+    "usage: magctl-commission --rig RIG --spec SPEC.json --out DIR [--progress] [--timeout S] [--adaptive]\n"
     "       magctl-commission --emit-header FILE.hpp CONTROLLER.json [--period-hz F0]   (firmware header, docs/firmware.md)\n"
     "  RIG: sim:FILE.json | exec:COMMAND (magctl-rig/1, docs/rig-protocol.md) | dt2823:BASE | comedi:/dev/comediN\n"
     "  SPEC.json: {\"references\": [reference objects as in magctl-sim], \"experiment_budget_s\": 120,\n"
     "              \"u_limit_v\": optional, \"goal_rms_percent\": 1}\n"
     "  writes DIR/controller.json, DIR/report.md, DIR/report.json and every experiment's record (CSV)\n"
     "  --timeout S: the per-reply timeout of an exec: rig (default 10)\n"
+    "  --adaptive: the controller re-scales its gains as the actuator's gain drifts (docs/adaptive.md)\n"
     "exit: 0 controller written, 3 the spec is infeasible (the report says what is reachable), 1 rig fault, 2 usage\n";
 
 nlohmann::json model_json(const LinearModel& m) {
@@ -106,7 +111,7 @@ std::string report_md(const Commissioning& c, const Spec& spec, double cpu_s) {
   return md;
 }
 
-magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& spec) {
+magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& spec, bool adaptive) {
   magctl::io::ControllerFile f;
   const auto& p = c.params;
   f.sample_rate_hz = c.rig.sample_rate_hz;
@@ -132,6 +137,36 @@ magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& s
     f.guard_floor = p.guard_floor;
     f.guard_decay = p.guard_decay;
   }
+  if (adaptive && p.memory) {
+    // The gain adaptation (control/adaptive_learning.hpp) against the design model as identified
+    // (ρ₀ = 1): a memory of about 0.5 s, 20 re-scalings a second by at most 5 % each, after 1 s
+    // of estimates; plausible within a factor 4 either way. The excitation floor: the power of
+    // Δŷ for 10 % of the slowest, smallest reference (a sine A at ω: A² (1 − cos ω)).
+    const auto& m = c.identifications[c.chosen_level].model;
+    magctl::io::AdaptationFile a;
+    a.a = m.a;
+    a.b = m.b;
+    a.nk = m.nk;
+    const double fs = c.rig.sample_rate_hz;
+    a.forgetting = std::clamp(1 - 1 / (0.5 * fs), 0.9001, 1.0);
+    a.update_every = std::max(1, static_cast<int>(std::lround(fs / 20)));
+    a.warmup = std::max(1, static_cast<int>(std::lround(fs)));
+    a.reference_gain = 1;
+    a.min_ratio = 0.25;
+    a.max_ratio = 4;
+    double floor = std::numeric_limits<double>::infinity();
+    for (const auto& r : spec.references) {
+      const double amp = 0.1 * 0.5 * (r.max - r.min);
+      const double f0 = r.signal.fundamental_hz > 0 ? r.signal.fundamental_hz : 10;
+      floor = std::min(floor, amp * amp * (1 - std::cos(2 * std::numbers::pi * f0 / fs)));
+    }
+    if (!(floor > 0) || !std::isfinite(floor)) {
+      const double amp = 0.01 * (c.stroke.span_max - c.stroke.span_min);
+      floor = amp * amp * (1 - std::cos(2 * std::numbers::pi * 10 / fs));
+    }
+    a.min_power = floor;
+    f.adaptation = a;
+  }
   nlohmann::json prov;
   prov["tool"] = "magctl-commission";
   prov["rig"] = c.rig.name;
@@ -154,7 +189,7 @@ magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& s
 int run(int argc, char** argv) {
   if (argc >= 2 && std::string_view(argv[1]) == "--emit-header") return magctl::commission::emit::run_emit_header(argc, argv);
   std::string rig_spec, spec_path, out_dir;
-  bool progress = false;
+  bool progress = false, adaptive = false;
   double timeout = 10;
   for (int i = 1; i < argc; ++i) {
     const std::string_view a = argv[i];
@@ -169,6 +204,8 @@ int run(int argc, char** argv) {
     }
     if (a == "--progress") {
       progress = true;
+    } else if (a == "--adaptive") {
+      adaptive = true;
     } else if (a == "--rig" || a == "--spec" || a == "--out" || a == "--timeout") {
       std::string v;
       if (!value(v)) {
@@ -262,7 +299,7 @@ int run(int argc, char** argv) {
     std::cerr << "magctl-commission: infeasible: " << c.infeasible << "\n";
     return ok ? t::exit_infeasible : 1;
   }
-  ok &= write("controller.json", magctl::io::to_json(controller_file(c, spec)).dump(2) + "\n");
+  ok &= write("controller.json", magctl::io::to_json(controller_file(c, spec, adaptive)).dump(2) + "\n");
   if (!ok) return 1;
   std::cout << "magctl-commission: wrote " << out_dir << "/controller.json (rig time " << magctl::commission::detail::fmt(c.rig_seconds)
             << " s)\n";

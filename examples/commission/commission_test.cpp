@@ -225,3 +225,63 @@ TEST_CASE("predicted residual: no memory leaves the error the feedback leaves; a
   CHECK(predicted_residual(m, 0.0, 0.0, {1.0}, 1, q_half, {t}) ==
         Approx(std::sqrt((0.09 + 0.0016) / 2) * (0.5 / 0.75)));
 }
+
+TEST_CASE("controller file: the adaptation section round-trips and bad values are refused by pointer") {
+  magctl::io::ControllerFile f;
+  f.sample_rate_hz = 4000;
+  f.u_min = -4;
+  f.u_max = 4;
+  f.memory = true;
+  f.filter = {1};
+  f.q.assign(17, 0.0);
+  f.q[0] = 1;
+  magctl::io::AdaptationFile a;
+  a.a = {1, -0.3, 0.1};
+  a.b = {1.9, 2.7, 0.8};
+  a.nk = 2;
+  a.forgetting = 0.9995;
+  a.update_every = 200;
+  a.warmup = 4000;
+  a.min_power = 0.0123;
+  a.reference_gain = 1;
+  a.min_ratio = 0.25;
+  a.max_ratio = 4;
+  f.adaptation = a;
+  auto g = magctl::io::load_controller_file(magctl::io::to_json(f).dump(), "c.json");
+  REQUIRE(g);
+  REQUIRE(g->adaptation);
+  CHECK(g->adaptation->a == a.a);
+  CHECK(g->adaptation->b == a.b);
+  CHECK(g->adaptation->nk == 2);
+  CHECK(g->adaptation->min_power == a.min_power);
+  CHECK(g->adaptation->max_ratio == 4);
+  auto p = magctl::io::adaptation_params_for<8, 16>(*g->adaptation);
+  REQUIRE(p);
+  CHECK(p->na == 2);
+  CHECK(p->nb == 3);
+  CHECK(p->reference_gain == 1);
+  auto params = magctl::io::controller_params_for<16384, 32, 16>(*g, 50);
+  REQUIRE(params);
+  CHECK(magctl::io::HostAdaptiveController::make_unique(*params, *p));
+
+  auto j = magctl::io::to_json(f);
+  j["adaptation"]["model"]["a"][0] = 2;
+  auto bad = magctl::io::load_controller_file(j.dump(), "c.json");
+  REQUIRE_FALSE(bad);
+  CHECK_THAT(std::string(bad.error().what()), Catch::Contains("/adaptation/model/a/0"));
+  j = magctl::io::to_json(f);
+  j["adaptation"]["forgetting"] = 0.5;
+  bad = magctl::io::load_controller_file(j.dump(), "c.json");
+  REQUIRE_FALSE(bad);
+  CHECK_THAT(std::string(bad.error().what()), Catch::Contains("/adaptation") && Catch::Contains("forgetting"));
+  j = magctl::io::to_json(f);
+  j["adaptation"].erase("min_power");
+  bad = magctl::io::load_controller_file(j.dump(), "c.json");
+  REQUIRE_FALSE(bad);
+  CHECK_THAT(std::string(bad.error().what()), Catch::Contains("min_power"));
+  j = magctl::io::to_json(f);
+  j["adaptation"]["gain"] = 1;
+  bad = magctl::io::load_controller_file(j.dump(), "c.json");
+  REQUIRE_FALSE(bad);
+  CHECK_THAT(std::string(bad.error().what()), Catch::Contains("/adaptation"));
+}

@@ -200,7 +200,9 @@ namespace detail {
   const std::size_t error_capacity = std::bit_ceil(d.max_filter);
   const std::size_t ring_bytes = 2 * capacity * sizeof(float), error_bytes = 2 * error_capacity * sizeof(float);
   // Everything else the object holds: the parameters, the state, Q's taps, the reversed filter.
-  const std::size_t rest_bound = sizeof(float) * (32 + 3 * d.max_filter + 3 * d.q_half) + 128;
+  // Parameters (filter, Q, gains), the state, the guard's history of 2 · guard_window energies.
+  const std::size_t rest_bound =
+      sizeof(float) * (32 + 3 * d.max_filter + 3 * d.q_half + 2 * LearningController<float, 2, 1, 0>::guard_window) + 160;
   using detail::num;
   const auto dump = [](const nlohmann::json& j) { return j.dump(-1, ' ', true, nlohmann::json::error_handler_t::replace); };
 
@@ -316,6 +318,9 @@ namespace detail {
     std::cerr << "magctl-commission --emit-header: " << file.error().what() << "\n";
     return tool::exit_usage;
   }
+  if (file->adaptation)
+    return usage_error(in + ": /adaptation: the firmware header carries the fixed controller; the gain adaptation runs on "
+                       "the host tools only (commission without --adaptive, or remove the section)");
   if (f0 > 0 && !(file->sample_rate_hz / f0 >= 2))
     return usage_error("--period-hz " + detail::num(f0) + ": above half the sample rate (" +
                        detail::num(file->sample_rate_hz) + " Hz)");

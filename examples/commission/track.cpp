@@ -124,15 +124,30 @@ int run(int argc, char** argv) {
     std::cerr << "magctl-track: " << controller_path << ": " << params.error().what() << "\n";
     return t::exit_usage;
   }
-  auto made = DeployedController::make_unique(*params);
-  if (!made) {
-    std::cerr << "magctl-track: " << controller_path << ": " << made.error().what() << "\n";
-    return t::exit_usage;
-  }
-  auto& controller = *made;
   Session session(*rig);
   const auto samples = static_cast<std::int64_t>(std::llround(duration * fs));
-  auto rec = run_closed_loop(session, "track", *controller, ref->signal, std::max<std::int64_t>(samples, 1));
+  magctl::Result<Record> rec = magctl::make_error(magctl::ErrorCode::invalid_argument, "no run");
+  nlohmann::json adaptive_json = nullptr;
+  if (file->adaptation) {
+    auto ap = magctl::io::adaptation_params_for<8, 16>(*file->adaptation);
+    auto made = ap ? magctl::io::HostAdaptiveController::make_unique(*params, *ap)
+                   : magctl::Result<std::unique_ptr<magctl::io::HostAdaptiveController>>(ap.error());
+    if (!made) {
+      std::cerr << "magctl-track: " << controller_path << ": " << made.error().what() << "\n";
+      return t::exit_usage;
+    }
+    rec = run_closed_loop(session, "track", **made, ref->signal, std::max<std::int64_t>(samples, 1));
+    const auto& st = (*made)->state();
+    adaptive_json = {{"gain_scale", st.scale}, {"gain_ratio", st.rho0 != 0 ? nlohmann::json(st.rho / st.rho0) : nlohmann::json(nullptr)},
+                     {"rescalings", st.rescalings}, {"implausible", st.implausible}};
+  } else {
+    auto made = DeployedController::make_unique(*params);
+    if (!made) {
+      std::cerr << "magctl-track: " << controller_path << ": " << made.error().what() << "\n";
+      return t::exit_usage;
+    }
+    rec = run_closed_loop(session, "track", **made, ref->signal, std::max<std::int64_t>(samples, 1));
+  }
   if (!rec) {
     std::cerr << "magctl-track: " << rec.error().what() << "\n";
     return t::exit_rig_fault;
@@ -150,6 +165,12 @@ int run(int argc, char** argv) {
     j["period_samples"] = params->memory ? nlohmann::json(params->period) : nlohmann::json(nullptr);
     j["duration_s"] = static_cast<double>(rec->size()) / fs;
     j["rig"] = rig->info().name;
+    j["adaptation"] = adaptive_json;
+    // Every whole second's RMS, % of the amplitude (a drifting actuator's figure is per window).
+    nlohmann::json per = nlohmann::json::array();
+    const double total = static_cast<double>(rec->size()) / fs;
+    for (double t0 = 0; t0 + 1 <= total + 1e-9; t0 += 1) per.push_back(window_metrics(*rec, t0, t0 + 1).rms_percent);
+    j["per_second_rms_percent"] = per;
     std::cout << j.dump(2) << "\n";
   } else {
     const auto f = [](double v) { return magctl::commission::detail::fmt(v); };
@@ -162,6 +183,11 @@ int run(int argc, char** argv) {
     std::cout << "last 1 s      " << f(m.steady.rms) << "   " << f(m.steady.rms_percent) << "   " << f(m.steady.max_percent)
               << "\n";
     if (m.guard_tripped) std::cout << "the memory's guard tripped: the memory was frozen and decayed\n";
+    if (!adaptive_json.is_null())
+      std::cout << "adaptation: gain scale " << f(adaptive_json["gain_scale"].get<double>()) << " after "
+                << adaptive_json["rescalings"].get<std::int64_t>() << " re-scalings"
+                << (adaptive_json["implausible"].get<bool>() ? "; the estimate is implausible: the last good scale is kept" : "")
+                << "\n";
     if (m.saturated > 0) std::cout << m.saturated << " samples at the command limits\n";
   }
   return magctl::tools::flush_ok(std::cout) ? 0 : 1;

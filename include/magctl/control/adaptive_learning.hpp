@@ -8,18 +8,22 @@
 /// Per sample k (the timing rule of docs/timing.md: y(k) is the measurement received before u(k)):
 ///
 ///     ŷ(k)    = −Σ_{i=1..na} a_i ŷ(k − i) + Σ_{i=0..nb−1} b_i u(k − nk − i)   (the design model, driven by the applied u)
-///     y(k)    ≈ ρ ŷ(k) + c                                             (gain ρ and offset c, RLS with forgetting λ)
+///     Δy(k)   ≈ ρ Δŷ(k),   Δx(k) = x(k) − x(k − 1)                   (gain ρ, RLS with forgetting λ)
 ///     u(k)    = LearningController(r(k), y(k))  with kp, ki, L scaled by s
 ///
-/// RLS (Åström & Wittenmark, Adaptive Control, 2nd ed. 1995, §2.2, eq. 2.21 with forgetting) on
-/// φ = [ŷ(k), 1]: K = P φ / (λ + φᵀ P φ), θ += K (y − φᵀ θ), P = (P − K φᵀ P) / λ — updated only when
-/// (a) y(k) is a valid measurement (finite, in the controller's measurement range), (b) the model
-/// output is rich enough: its exponentially weighted variance (weight λ) is at least `min_power`
-/// ("conditional updating", the same reference §11.2: without excitation P would grow as λ^−k —
-/// covariance wind-up), and (c) trace P stays below `p_max` (otherwise the update waits).
+/// The differences remove what the model does not explain slowly — the rest point moving with
+/// the rod's expansion, the working point moving with the memory — so that ρ measures the gain of
+/// the motion. RLS (Åström & Wittenmark, Adaptive Control, 2nd ed. 1995, §2.2, with forgetting)
+/// on the scalar regressor φ = Δŷ(k): K = P φ / (λ + φ² P), ρ += K (Δy − φ ρ), P = (1 − K φ) P / λ
+/// — updated only when (a) y(k) and y(k − 1) are valid measurements (finite, in the controller's
+/// measurement range), (b) the regressor is rich enough: its exponentially weighted power
+/// (weight λ) is at least `min_power` ("conditional updating", the same reference §11.2: without
+/// excitation P would grow as λ^−k — covariance wind-up), and (c) P stays below `p_max`.
 ///
-/// Every `update_every` samples: after `warmup` accepted updates the first estimate is kept as
-/// ρ₀ (the design's gain at this working point, hysteresis included); then the target scale is
+/// Every `update_every` samples: after `warmup` accepted updates ρ₀ is fixed — `reference_gain`
+/// when given (1: the design model is the actuator as commissioned, so a gain already off at the
+/// start is corrected too), else the first estimate (the gain at this working point and
+/// amplitude, hysteresis included: only later changes are corrected); then the target scale is
 /// s* = ρ₀ / ρ̂ and the scale moves towards it by at most `max_step` (relative) per update, within
 /// [1/16, 16]. **Fallback:** an estimate that is not finite, of the other sign, or whose ratio
 /// ρ̂ / ρ₀ lies outside [`min_ratio`, `max_ratio`] is implausible: the scale stays at its last
@@ -33,10 +37,10 @@
 /// | warmup      | accepted updates before ρ₀ is taken       | ≥ 1                          |
 /// | max_step    | largest relative change of s per update   | (0, 1]                       |
 /// | min/max_ratio | plausible ρ̂ / ρ₀                         | 0 < min_ratio < 1 < max_ratio ≤ 16 |
-/// | min_power   | excitation floor (variance of ŷ)          | > 0, finite                  |
-/// | p_max       | bound on trace P                          | > initial trace              |
+/// | min_power   | excitation floor (power of Δŷ)            | > 0, finite                  |
+/// | p_max       | bound on P                                | > 2 p_initial                |
 ///
-/// Cost per sample: the inner controller's step, O(na + nb) for the model, a 2 × 2 RLS; a
+/// Cost per sample: the inner controller's step, O(na + nb) for the model, a scalar RLS; a
 /// re-scaling adds O(MaxFilter) once per `update_every` samples (its worst case: 2 MaxFilter + 4
 /// multiplies). noexcept, heap-free. Models `Controller`.
 
@@ -65,13 +69,14 @@ struct GainAdaptationParams {
   S max_step = S(0.1);
   S min_ratio = S(0.5), max_ratio = S(2);
   S min_power = S(0);  ///< required: > 0
+  S reference_gain = S(0);  ///< ρ₀: 0 — measured over the warm-up; else fixed (1: the design model as identified)
   S p_max = S(1e6);
-  S p_initial = S(100);  ///< P(0) = p_initial I
+  S p_initial = S(100);  ///< P(0)
 };
 
 template <Scalar S>
 struct GainAdaptationState {
-  S rho = 0, offset = 0;         ///< the estimate ρ̂, ĉ
+  S rho = 0;                     ///< the estimate ρ̂
   S rho0 = 0;                    ///< the reference gain (0 until taken)
   S scale = 1;                   ///< the scale in use
   std::int64_t accepted = 0;     ///< RLS updates made
@@ -121,6 +126,9 @@ class AdaptiveLearningController {
     if (!fin(a.min_power) || !(a.min_power > S(0)))
       return make_error(ErrorCode::invalid_argument, "AdaptiveLearningController: min_power = ", a.min_power,
                         " must be > 0 (the excitation floor: without it the estimate winds up on a quiet loop)");
+    if (!fin(a.reference_gain) || a.reference_gain < S(0))
+      return make_error(ErrorCode::invalid_argument, "AdaptiveLearningController: reference_gain = ", a.reference_gain,
+                        " must be 0 (measured) or > 0");
     if (!fin(a.p_initial) || !(a.p_initial > S(0)) || !fin(a.p_max) || !(a.p_max > S(2) * a.p_initial))
       return make_error(ErrorCode::invalid_argument, "AdaptiveLearningController: p_initial = ", a.p_initial, ", p_max = ",
                         a.p_max, " must be finite with 0 < 2 p_initial < p_max");
@@ -148,13 +156,15 @@ class AdaptiveLearningController {
     for (int i = 1; i <= a.na; ++i) yh -= a.a[static_cast<std::size_t>(i)] * yh_at(i);
     if (!std::isfinite(yh)) yh = S(0);  // unreachable for finite commands and a stable A; kept safe
     push_yh(yh);
-    // Excitation: the model output's weighted variance.
+    const S dyh = yh - yh_at(1);
+    // Excitation: the regressor's weighted power.
     const S lam = a.forgetting;
-    mean_ = lam * mean_ + (S(1) - lam) * yh;
-    var_ = lam * var_ + (S(1) - lam) * (yh - mean_) * (yh - mean_);
+    power_ = lam * power_ + (S(1) - lam) * dyh * dyh;
     const auto& ip = inner_->params();
     const bool valid = std::isfinite(y) && y >= ip.y_min && y <= ip.y_max;
-    if (valid && var_ >= a.min_power && p00_ + p11_ < a.p_max) rls(yh, y);
+    if (valid && last_valid_ && power_ >= a.min_power && p_ < a.p_max) rls(dyh, y - last_y_);
+    last_valid_ = valid;
+    if (valid) last_y_ = y;
 
     if (++since_ >= a.update_every) {
       since_ = 0;
@@ -172,9 +182,10 @@ class AdaptiveLearningController {
     u_.fill(S(0));
     yh_.fill(S(0));
     at_ = 0;
-    mean_ = var_ = S(0);
-    p00_ = p11_ = a_.p_initial;
-    p01_ = S(0);
+    power_ = S(0);
+    p_ = a_.p_initial;
+    last_y_ = S(0);
+    last_valid_ = false;
     since_ = 0;
   }
 
@@ -200,29 +211,25 @@ class AdaptiveLearningController {
     ++at_;
   }
 
-  void rls(S x, S y) noexcept {
+  void rls(S x, S dy) noexcept {
     const S lam = a_.forgetting;
-    // φ = [x, 1]
-    const S px0 = p00_ * x + p01_, px1 = p01_ * x + p11_;
-    const S den = lam + x * px0 + px1;
+    const S den = lam + x * x * p_;
     if (!(den > S(0)) || !std::isfinite(den)) return;
-    const S k0 = px0 / den, k1 = px1 / den;
-    const S err = y - (st_.rho * x + st_.offset);
-    const S rho = st_.rho + k0 * err, off = st_.offset + k1 * err;
-    const S n00 = (p00_ - k0 * px0) / lam, n01 = (p01_ - k0 * px1) / lam, n11 = (p11_ - k1 * px1) / lam;
-    if (!std::isfinite(rho) || !std::isfinite(off) || !std::isfinite(n00) || !std::isfinite(n01) || !std::isfinite(n11)) return;
+    const S k = p_ * x / den;
+    const S rho = st_.rho + k * (dy - x * st_.rho);
+    const S p = (S(1) - k * x) * p_ / lam;
+    if (!std::isfinite(rho) || !std::isfinite(p)) return;
     st_.rho = rho;
-    st_.offset = off;
-    p00_ = n00;
-    p01_ = n01;
-    p11_ = n11;
+    p_ = p;
     ++st_.accepted;
   }
 
   void rescale() noexcept {
     const Adaptation& a = a_;
+    if (st_.accepted < a.warmup) return;
     if (st_.rho0 == S(0)) {
-      if (st_.accepted >= a.warmup && std::isfinite(st_.rho) && st_.rho != S(0)) st_.rho0 = st_.rho;
+      if (a.reference_gain != S(0)) st_.rho0 = a.reference_gain;
+      else if (std::isfinite(st_.rho) && st_.rho != S(0)) st_.rho0 = st_.rho;
       return;
     }
     const S ratio = st_.rho / st_.rho0;
@@ -245,8 +252,8 @@ class AdaptiveLearningController {
   State st_{};
   std::array<S, history> u_{}, yh_{};
   std::size_t at_ = 0;
-  S mean_ = 0, var_ = 0;
-  S p00_ = 0, p01_ = 0, p11_ = 0;
+  S power_ = 0, p_ = 0, last_y_ = 0;
+  bool last_valid_ = false;
   int since_ = 0;
 };
 

@@ -132,6 +132,8 @@ class LearningController {
   static constexpr std::size_t taps = 2 * QHalf + 2;
   static constexpr std::size_t capacity = std::bit_ceil(MaxPeriod + QHalf + 2);
   static constexpr std::size_t error_capacity = std::bit_ceil(MaxFilter);
+  /// Periods of error and memory energy the guard remembers (a divergence doubles within them).
+  static constexpr std::size_t guard_window = 32;
 
   /// Checks every rule of the table; the error names the parameter.
   [[nodiscard]] static Status check(const Params& p) noexcept {
@@ -400,7 +402,6 @@ class LearningController {
     prev_u_ = un;
   }
 
-  static constexpr std::size_t guard_window = 32;
   std::array<S, guard_window> hist_e_{}, hist_u_{};  // E_p and the memory's energy, the last periods
   std::size_t hist_at_ = 0;
 

@@ -10,6 +10,9 @@
 /// memory's period is not in the file: it is the reference's (N = fs / f0), set by
 /// `controller_params_for(file, f0)`, which also falls back to the feedback without memory for
 /// a reference that is not periodic or whose period the memory cannot hold.
+/// An optional `"adaptation"` object makes the controller adaptive
+/// (control/adaptive_learning.hpp): the design model the actuator's gain is measured against
+/// and the estimator's settings; `adaptation_params_for(file)` turns it into its parameters.
 /// Offline code: allocates; throws nothing (nlohmann-json's non-throwing parse).
 
 #include <cmath>
@@ -22,6 +25,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "magctl/control/adaptive_learning.hpp"
 #include "magctl/control/learning_controller.hpp"
 #include "magctl/core/error.hpp"
 #include "magctl/core/timing.hpp"
@@ -34,6 +38,18 @@ inline constexpr std::string_view timing_rule = timing_rule_name;  // core/timin
 /// The controller the host tools (magctl-track, magctl-sim, the verification runs) load a file
 /// into: double, periods up to 16384 samples, 32 learning taps, Q of 33 taps.
 using HostController = LearningController<double, 16384, 32, 16>;
+/// The same with the gain adaptation (models up to order 8, loop delays up to 16 samples).
+using HostAdaptiveController = AdaptiveLearningController<double, 16384, 32, 16, 8, 16>;
+
+/// The `"adaptation"` section: y = z^−nk B/A u, the design model (A monic), and the estimator.
+struct AdaptationFile {
+  std::vector<double> a{1.0}, b;
+  int nk = 1;
+  double forgetting = 0.9995;
+  int update_every = 200, warmup = 4000;
+  double max_step = 0.05, min_ratio = 0.5, max_ratio = 2, min_power = 0;
+  double reference_gain = 0;  ///< 0: measured in the loop; 1: the design model's
+};
 
 /// A controller file's content (double; the firmware header converts to float).
 struct ControllerFile {
@@ -51,6 +67,7 @@ struct ControllerFile {
   int guard_periods = 4;
   bool guard = true;
   int preview = 0;
+  std::optional<AdaptationFile> adaptation;  ///< absent: a fixed controller
   nlohmann::json provenance = nlohmann::json::object();
 };
 
@@ -79,6 +96,18 @@ struct ControllerFile {
     j["memory"] = nullptr;
   }
   j["preview"] = f.preview;
+  if (f.adaptation) {
+    const auto& a = *f.adaptation;
+    j["adaptation"] = {{"model", {{"a", a.a}, {"b", a.b}, {"nk", a.nk}}},
+                       {"forgetting", a.forgetting},
+                       {"update_every", a.update_every},
+                       {"warmup", a.warmup},
+                       {"max_step", a.max_step},
+                       {"min_ratio", a.min_ratio},
+                       {"max_ratio", a.max_ratio},
+                       {"min_power", a.min_power},
+                       {"reference_gain", a.reference_gain}};
+  }
   j["provenance"] = f.provenance;
   return j;
 }
@@ -216,6 +245,31 @@ template <std::size_t MaxPeriod, std::size_t MaxFilter, std::size_t QHalf>
   return p;
 }
 
+/// The adaptation's parameters (orders up to MaxOrder); the rules of `AdaptiveLearningController`.
+template <std::size_t MaxOrder, std::size_t MaxDelay>
+[[nodiscard]] Result<GainAdaptationParams<double, MaxOrder>> adaptation_params_for(const AdaptationFile& f) {
+  GainAdaptationParams<double, MaxOrder> p;
+  if (f.a.empty() || f.a.size() > MaxOrder + 1 || f.b.empty() || f.b.size() > MaxOrder)
+    return make_error(ErrorCode::invalid_argument, "adaptation: the model's orders (", static_cast<int>(f.a.size()) - 1, ", ",
+                      static_cast<int>(f.b.size()), ") exceed ", static_cast<int>(MaxOrder));
+  p.na = static_cast<int>(f.a.size()) - 1;
+  p.nb = static_cast<int>(f.b.size());
+  for (std::size_t i = 0; i < f.a.size(); ++i) p.a[i] = f.a[i];
+  for (std::size_t i = 0; i < f.b.size(); ++i) p.b[i] = f.b[i];
+  p.nk = f.nk;
+  p.forgetting = f.forgetting;
+  p.update_every = f.update_every;
+  p.warmup = f.warmup;
+  p.max_step = f.max_step;
+  p.min_ratio = f.min_ratio;
+  p.max_ratio = f.max_ratio;
+  p.min_power = f.min_power;
+  p.reference_gain = f.reference_gain;
+  auto ok = AdaptiveLearningController<double, 2 * 16 + 2, 1, 0, MaxOrder, MaxDelay>::check(p);
+  if (!ok) return ok.error();
+  return p;
+}
+
 /// Parses and validates a controller file; the error names `source` and the JSON pointer.
 [[nodiscard]] inline Result<ControllerFile> load_controller_file(std::string_view text, std::string_view source = "controller") {
   const auto doc = nlohmann::json::parse(text.begin(), text.end(), nullptr, false);
@@ -226,7 +280,7 @@ template <std::size_t MaxPeriod, std::size_t MaxFilter, std::size_t QHalf>
   const auto fail = [&]() -> Result<ControllerFile> { return make_error(ErrorCode::parse_error, rd.error().c_str()); };
   if (!rd.object(doc, "",
                  {"format", "timing", "sample_rate_hz", "units", "limits", "measurement_range", "working_point", "feedback",
-                  "feedback_without_memory", "memory", "preview", "provenance"},
+                  "feedback_without_memory", "memory", "preview", "adaptation", "provenance"},
                  {"format", "timing", "sample_rate_hz", "limits", "feedback"}))
     return fail();
   if (rd.text(doc["format"], "/format") != controller_format && !rd.failed())
@@ -298,6 +352,34 @@ template <std::size_t MaxPeriod, std::size_t MaxFilter, std::size_t QHalf>
         if (g.contains("floor")) f.guard_floor = rd.number(g["floor"], "/memory/guard/floor");
         if (g.contains("decay")) f.guard_decay = rd.number(g["decay"], "/memory/guard/decay");
       }
+    }
+  }
+  if (rd.failed()) return fail();
+  if (doc.contains("adaptation") && !doc["adaptation"].is_null()) {
+    const auto& m = doc["adaptation"];
+    AdaptationFile a;
+    if (rd.object(m, "/adaptation",
+                  {"model", "forgetting", "update_every", "warmup", "max_step", "min_ratio", "max_ratio", "min_power",
+                   "reference_gain"},
+                  {"model", "min_power"}) &&
+        rd.object(m["model"], "/adaptation/model", {"a", "b", "nk"}, {"a", "b", "nk"})) {
+      a.a = rd.numbers(m["model"]["a"], "/adaptation/model/a", 1, 9);
+      a.b = rd.numbers(m["model"]["b"], "/adaptation/model/b", 1, 8);
+      a.nk = rd.integer(m["model"]["nk"], "/adaptation/model/nk", 1, 16);
+      if (!rd.failed() && a.a[0] != 1) rd.fail("/adaptation/model/a/0", "must be 1 (A is monic)");
+      if (m.contains("forgetting")) a.forgetting = rd.number(m["forgetting"], "/adaptation/forgetting");
+      if (m.contains("update_every")) a.update_every = rd.integer(m["update_every"], "/adaptation/update_every", 1, 1 << 24);
+      if (m.contains("warmup")) a.warmup = rd.integer(m["warmup"], "/adaptation/warmup", 1, 1 << 30);
+      if (m.contains("max_step")) a.max_step = rd.number(m["max_step"], "/adaptation/max_step");
+      if (m.contains("min_ratio")) a.min_ratio = rd.number(m["min_ratio"], "/adaptation/min_ratio");
+      if (m.contains("max_ratio")) a.max_ratio = rd.number(m["max_ratio"], "/adaptation/max_ratio");
+      a.min_power = rd.number(m["min_power"], "/adaptation/min_power");
+      if (m.contains("reference_gain")) a.reference_gain = rd.number(m["reference_gain"], "/adaptation/reference_gain");
+      if (!rd.failed()) {
+        auto ok = adaptation_params_for<8, 16>(a);
+        if (!ok) rd.fail("/adaptation", std::string(ok.error().what()));
+      }
+      f.adaptation = a;
     }
   }
   if (rd.failed()) return fail();
