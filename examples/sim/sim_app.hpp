@@ -286,9 +286,22 @@ class FileController {
   std::unique_ptr<io::HostController> c_;
 };
 
+/// The same for a file with an `"adaptation"` section (control/adaptive_learning.hpp).
+class AdaptiveFileController {
+ public:
+  using scalar_type = S;
+  explicit AdaptiveFileController(std::unique_ptr<io::HostAdaptiveController> c) noexcept : c_(std::move(c)) {}
+  S step(S r, S y) noexcept { return c_->step(r, y); }
+  void reset() noexcept { c_->reset(); }
+  [[nodiscard]] Fault faults() const noexcept { return c_->faults(); }
+
+ private:
+  std::unique_ptr<io::HostAdaptiveController> c_;
+};
+
 using AnyController = std::variant<OpenLoop, Pid<S>, RelaySmc, LayerSmc, VariableGainSmc, SuperTwistingSmc,
                                    SlidingSectorSmc, Mrac, firmware::ThesisController<S>, CompensatedController,
-                                   FileController>;
+                                   FileController, AdaptiveFileController>;
 
 // ---------------------------------------------------------------------------------------------
 // Building the parts from the scenario
@@ -773,6 +786,14 @@ inline Result<AnyController> mrac(const Scenario& s, int delay, S output_limit) 
       auto params = io::controller_params_for<io::HostController::max_period, io::HostController::max_filter,
                                               io::HostController::q_half>(*file, s.reference.fundamental_hz);
       if (!params) return make_error(params.error().code, "/controller/file: ", params.error().what());
+      if (file->adaptation) {
+        auto ap = io::adaptation_params_for<8, 16>(*file->adaptation);
+        if (!ap) return make_error(ap.error().code, "/controller/file: ", c.file.c_str(), ": /adaptation: ", ap.error().what());
+        auto made = io::HostAdaptiveController::make_unique(*params, *ap);
+        if (!made) return make_error(made.error().code, "/controller/file: ", made.error().what());
+        out.controller = AdaptiveFileController(std::move(*made));
+        return out;
+      }
       auto made = io::HostController::make_unique(*params);
       if (!made) return make_error(made.error().code, "/controller/file: ", made.error().what());
       out.controller = FileController(std::move(*made));

@@ -2,7 +2,9 @@
 # actuator"). Runs every examples/sim/warming/*.json with --json — 60 s each on the actuator that
 # warms up — and checks that none diverges and that the steady RMS error of every 1 s window
 # after the first 3 s stays inside the bound of its controller:
-#   warming-fixed*.json      the commissioned controller file: ≤ 0.5 % (every window; with the
+#   warming-fixed*.json, warming-adaptive*.json
+#                            the commissioned controller files (fixed; with the gain adaptation,
+#                            magctl-commission --adaptive): ≤ 0.5 % (every window; with the
 #                            amplitude step 20 → 10 µm at 30 s, the window [30, 31) s, in which
 #                            the memory relearns, ≤ 15 %); measured ≤ 0.30 % and 8.53 %
 #   warming-sliding-sector*  ≤ 20 %, measured ≤ 14.37 % (a margin of 1.39)
@@ -29,7 +31,12 @@ foreach(run IN LISTS runs)
   get_filename_component(name ${run} NAME_WE)
   set(bound "")
   set(step_bound "")
-  if(name MATCHES "^warming-fixed")
+  if(name MATCHES "^warming-(fixed|adaptive)")
+    if(name MATCHES "adaptive")
+      set(controller_file ${SRC}/scenarios/controllers/terfenol-20um-at-10-adaptive.json)
+    else()
+      set(controller_file ${SRC}/scenarios/controllers/terfenol-20um-at-10.json)
+    endif()
     if(NOT EXISTS ${controller_file})
       message(STATUS "skip ${name}: ${controller_file} is absent")
       continue()
