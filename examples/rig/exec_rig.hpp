@@ -53,7 +53,9 @@
 ///   killed whole); Ctrl-C at a terminal therefore reaches the tool, not the rig, which sees
 ///   EOF when the tool ends and exits as the protocol says. Debian's /bin/sh stays as the
 ///   command's parent: `pid()` is the shell's unless COMMAND begins with `exec`.
-/// - No threads; one `poll` per wait; reads are buffered (up to 128 KiB at a time).
+/// - No threads; one `poll` per wait, after up to 30 µs of non-blocking reads (a simulated rig's
+///   reply usually arrives within them; sleeping costs a wake-up); reads are buffered (up to
+///   128 KiB at a time).
 ///
 /// Host-only (POSIX): examples/, not include/. One thread at a time may use an `ExecRig`.
 
@@ -337,6 +339,7 @@ class ExecRig final : public Rig {
   explicit ExecRig(ExecRigOptions options) : options_(options), buffer_(new char[buffer_size]) {}
 
   static constexpr std::size_t buffer_size = 2 * rig_header_limit;
+  static constexpr double spin_s = 30e-6;  // non-blocking reads before a poll (see the header)
 
   static void close_fd(int& fd) noexcept {
     if (fd >= 0) ::close(fd);
@@ -497,15 +500,26 @@ class ExecRig final : public Rig {
         scan_ = end_;
         begin_ = 0;
       }
-      pollfd p{from_rig_, POLLIN, 0};
-      const int ready = ::poll(&p, 1, detail::poll_ms(deadline));
-      if (ready == 0) return Io::timeout;
-      if (ready < 0) {
-        if (errno == EINTR) continue;
-        errno_ = errno;
-        return Io::failed;
+      // A simulated rig answers within microseconds: a few non-blocking reads first (for up to
+      // `spin_s`), and only then sleep in poll — its wake-up costs as much as the round trip.
+      ssize_t n = -1;
+      errno = EAGAIN;
+      for (const double spin_end = detail::monotonic_seconds() + spin_s;;) {
+        n = ::read(from_rig_, buf + end_, buffer_size - end_);
+        if (n >= 0 || (errno != EAGAIN && errno != EWOULDBLOCK)) break;
+        if (detail::monotonic_seconds() >= spin_end) break;
       }
-      const ssize_t n = ::read(from_rig_, buf + end_, buffer_size - end_);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+        pollfd p{from_rig_, POLLIN, 0};
+        const int ready = ::poll(&p, 1, detail::poll_ms(deadline));
+        if (ready == 0) return Io::timeout;
+        if (ready < 0) {
+          if (errno == EINTR) continue;
+          errno_ = errno;
+          return Io::failed;
+        }
+        n = ::read(from_rig_, buf + end_, buffer_size - end_);
+      }
       if (n > 0) {
         end_ += static_cast<std::size_t>(n);
       } else if (n == 0) {
