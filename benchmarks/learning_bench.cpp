@@ -1,8 +1,8 @@
 // The commissioned controller's step (control/learning_controller.hpp) beside its equation
 // written bare: the same 2H + 2 = 34 memory taps and 32 learning taps, the same rings, without
 // the measurement-range test, the clamps, the anti-windup, the held-out-sample counter, the
-// guard's energy sums and the flags. Both run in a loop with a first-order plant, float and
-// double. `bench_learning --benchmark_filter=.` ; callgrind counts in docs/benchmarks.md.
+// guard's energy sums and the flags; and the controller with the gain adaptation
+// (control/adaptive_learning.hpp). All run in a loop with a first-order plant, float and double. `bench_learning --benchmark_filter=.` ; callgrind counts in docs/benchmarks.md.
 #include <benchmark/benchmark.h>
 
 #include <array>
@@ -11,6 +11,7 @@
 #include <memory>
 #include <numbers>
 
+#include "magctl/control/adaptive_learning.hpp"
 #include "magctl/control/learning_controller.hpp"
 
 namespace {
@@ -111,12 +112,36 @@ void BM_BareLearning(benchmark::State& state) {
   loop<S>(state, *c);
 }
 
+/// The same controller with the gain adaptation: the loop's first-order actuator as the design
+/// model, with nb = 3 (the commissioned ARX's B), a re-scaling check every 200 samples inside the
+/// timed loop (the actuator equals the model: the scale stays near 1, the check runs).
+template <class S>
+void BM_AdaptiveLearning(benchmark::State& state) {
+  typename magctl::AdaptiveLearningController<S, max_period, taps_l, q_half>::Adaptation a;
+  a.na = 1;
+  a.a[1] = S(-0.9);
+  a.nb = 3;
+  a.b = {S(1.0), S(0), S(0)};
+  a.nk = 1;
+  a.forgetting = S(0.9995);
+  a.update_every = 200;
+  a.warmup = 400;
+  a.max_step = S(0.05);
+  a.min_power = S(1e-3);
+  a.reference_gain = 1;
+  auto c = magctl::AdaptiveLearningController<S, max_period, taps_l, q_half>::make_unique(params<S>(true), a).value();
+  loop<S>(state, *c);
+  benchmark::DoNotOptimize(c->state().rescalings);
+}
+
 BENCHMARK_TEMPLATE(BM_BareLearning, double);
 BENCHMARK_TEMPLATE(BM_LearningController, double);
 BENCHMARK_TEMPLATE(BM_LearningFeedbackOnly, double);
+BENCHMARK_TEMPLATE(BM_AdaptiveLearning, double);
 BENCHMARK_TEMPLATE(BM_BareLearning, float);
 BENCHMARK_TEMPLATE(BM_LearningController, float);
 BENCHMARK_TEMPLATE(BM_LearningFeedbackOnly, float);
+BENCHMARK_TEMPLATE(BM_AdaptiveLearning, float);
 
 }  // namespace
 
