@@ -9,7 +9,7 @@
 /// | step        | the rig                                       | the tool                             |
 /// |-------------|-----------------------------------------------|--------------------------------------|
 /// | start       | prints one line, a JSON object (the header)   | `parse_rig_header`: refuses it or makes `RigInfo` |
-/// | sample k    | reads u(k), holds it (clipped) one period, prints the measurement at its end, `nan` if the sensor failed | writes u(k) (shortest round-trip decimal), reads one line, `parse_rig_reply` |
+/// | sample k    | reads u(k), holds it (clipped) one period, prints the measurement at its end, `nan` if the sensor failed | writes u(k) (shortest round-trip fixed-point decimal), reads one line, `parse_rig_reply` |
 /// | end         | exits 0 on EOF of its stdin                   | closes the rig's stdin, waits, reaps |
 ///
 /// Timing is rig.hpp's (docs/timing.md): `apply(u)` returns the measurement at the end of the
@@ -320,8 +320,11 @@ class ExecRig final : public Rig {
   [[nodiscard]] Result<double> do_apply(double u, std::int64_t k) override {
     if (begin_ != end_) return fault(k, ErrorCode::parse_error, "the rig wrote ", excerpt_pending().view(), " before it was commanded");
     const double deadline = detail::monotonic_seconds() + options_.reply_timeout_s;
-    char command[40];
-    const auto [last, ec] = std::to_chars(command, command + sizeof command - 1, u);
+    char command[command_limit];
+    // Below 10⁻¹² of the command span a value is 0 for any converter: written as 0, so that a
+    // rig reading lines into a small buffer never meets 1e-300's 300 digits.
+    if (std::abs(u) < 1e-12 * (info_.u_max - info_.u_min)) u = 0;
+    const auto [last, ec] = std::to_chars(command, command + sizeof command - 1, u, std::chars_format::fixed);
     if (ec != std::errc()) return fault(k, ErrorCode::invalid_argument, "command could not be formatted");
     *last = '\n';
     if (const Io w = write_all(command, static_cast<std::size_t>(last + 1 - command), deadline); w != Io::ok)
@@ -340,6 +343,9 @@ class ExecRig final : public Rig {
 
   static constexpr std::size_t buffer_size = 2 * rig_header_limit;
   static constexpr double spin_s = 30e-6;  // non-blocking reads before a poll (see the header)
+  // A command line: the shortest fixed-point decimal that reads back as the same double (no
+  // exponent: "a decimal number"), at most 309 integer and 1074 fraction digits.
+  static constexpr std::size_t command_limit = 1400;
 
   static void close_fd(int& fd) noexcept {
     if (fd >= 0) ::close(fd);
@@ -575,8 +581,8 @@ class ExecRig final : public Rig {
   /// reap. Returns how the rig ended (`still_running`: it had to be killed).
   detail::RigExit shut_down() noexcept {
     if (!reaped_ && to_rig_ >= 0) {
-      char rest[40];
-      const auto [last, ec] = std::to_chars(rest, rest + sizeof rest - 1, info_.rest_command());
+      char rest[command_limit];
+      const auto [last, ec] = std::to_chars(rest, rest + sizeof rest - 1, info_.rest_command(), std::chars_format::fixed);
       if (ec == std::errc()) {
         *last = '\n';
         (void)write_safely(rest, static_cast<std::size_t>(last + 1 - rest));

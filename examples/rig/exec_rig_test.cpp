@@ -166,21 +166,37 @@ TEST_CASE("exec rig: a well-behaved rig round-trips every command exactly and ex
     CHECK(info.u_max == 10);
     CHECK(info.name == "misbehaving");
     // The rig echoes what it read: the shortest round-trip decimal must come back bit for bit.
-    for (const double u : {0.1, 1.0 / 3.0, -7.123456789012345e-5, 9.999999999999998, 5e-324, -0.0, 2.2250738585072014e-308}) {
+    for (const double u : {0.1, 1.0 / 3.0, -7.123456789012345e-5, 9.999999999999998, -0.0, 5e-11}) {
       auto y = (*rig)->apply(u);
       REQUIRE(y.ok());
       CHECK(*y == u);
+    }
+    // Below 10⁻¹² of the span (20 V here: 2e-11) a command is written as 0.
+    for (const double u : {5e-324, 2.2250738585072014e-308, -1e-12}) {
+      auto y = (*rig)->apply(u);
+      REQUIRE(y.ok());
+      CHECK(*y == 0.0);
     }
     // The tool clips before sending; a non-finite command becomes the rest command 0.
     CHECK(*(*rig)->apply(25.0) == 10.0);
     CHECK(*(*rig)->apply(-1e300) == -10.0);
     CHECK(*(*rig)->apply(std::nan("")) == 0.0);
-    CHECK((*rig)->samples() == 10);
-    CHECK((*rig)->seconds() == Approx(0.010));
+    CHECK((*rig)->samples() == 12);
+    CHECK((*rig)->seconds() == Approx(0.012));
     CHECK_FALSE((*rig)->faulted());
   }
   CHECK(reaped(pid));
   CHECK(no_children());
+}
+
+TEST_CASE("exec rig: commands are plain decimals, never an exponent (a strict rig accepts every one)") {
+  auto rig = ExecRig::start(misbehaving + " --decimal-only");
+  REQUIRE(rig.ok());
+  for (const double u : {7.5e-05, -1.25e-7, 1e-10, 9.75, -10.0, 0.0, 3e-30, 1.0 / 7.0}) {
+    auto y = (*rig)->apply(u);
+    REQUIRE(y.ok());  // the rig exits 2 on "7.5e-05"
+    CHECK(*y == (std::abs(u) < 2e-11 ? 0.0 : u));
+  }
 }
 
 TEST_CASE("exec rig: start refuses bad options and bad headers with the key named, and reaps the rig") {

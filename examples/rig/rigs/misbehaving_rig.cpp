@@ -20,6 +20,7 @@
 //   --long-at K          reply with 300 digits at sample K
 //   --stderr-text TEXT   print TEXT and "\n" to stderr at start
 //   --ignore-eof         at EOF of stdin, wait forever instead of exiting
+//   --decimal-only       a command that is not [-]digits[.digits] (an exponent, a '+') exits 2
 //
 // A line that is not a number makes it exit 2; EOF on stdin exits 0 (the protocol's rules).
 #include <unistd.h>
@@ -99,7 +100,7 @@ int main(int argc, char** argv) {
   }
   std::fflush(stdout);
 
-  const bool trivial = flag(argc, argv, "--trivial");
+  const bool trivial = flag(argc, argv, "--trivial"), decimal_only = flag(argc, argv, "--decimal-only");
   const long long garbage_at = option_index(argc, argv, "--garbage-at"), nan_at = option_index(argc, argv, "--nan-at"),
                   exit_at = option_index(argc, argv, "--exit-at"), hang_at = option_index(argc, argv, "--hang-at"),
                   close_at = option_index(argc, argv, "--close-at"), twice_at = option_index(argc, argv, "--twice-at"),
@@ -110,6 +111,15 @@ int main(int argc, char** argv) {
     double u = 0;
     const std::size_t n = std::strlen(line);
     if ((n == sizeof line - 1 && line[n - 1] != '\n') || !read_number(line, u)) return 2;
+    if (decimal_only) {
+      std::size_t i = line[0] == '-' ? 1 : 0, digits = 0, dots = 0;
+      for (; i < n && line[i] != '\n'; ++i) {
+        if (line[i] >= '0' && line[i] <= '9') ++digits;
+        else if (line[i] == '.' && dots == 0) ++dots;
+        else return 2;
+      }
+      if (digits == 0) return 2;
+    }
     if (closed) continue;
     if (trivial) {
       std::fputs("0\n", stdout);
