@@ -76,7 +76,7 @@ nlohmann::json report_json(const Commissioning& c, const Spec& spec, double cpu_
   nlohmann::json ver = nlohmann::json::array();
   for (const auto& v : c.verification)
     ver.push_back({{"record", v.record.name}, {"reference", v.label}, {"kr", v.kr}, {"rig_time_s", v.record.rig_seconds},
-                   {"metrics", t::metrics_json(v.metrics)}});
+                   {"deployed", v.deployed}, {"metrics", t::metrics_json(v.metrics)}});
   j["verification"] = ver;
   return j;
 }
@@ -100,12 +100,12 @@ std::string report_md(const Commissioning& c, const Spec& spec, double cpu_s) {
               k.verdict + " |\n";
   }
   if (!c.verification.empty()) {
-    md += "\n## Verification on the rig\n\n| record | reference | kr | from 0.1 s RMS % | steady RMS % | steady max % | guard |\n"
-          "|---|---|---|---|---|---|---|\n";
+    md += "\n## Verification on the rig\n\n| record | reference | kr | from 0.1 s RMS % | steady RMS % | steady max % | guard | "
+          "the written design |\n|---|---|---|---|---|---|---|---|\n";
     for (const auto& v : c.verification)
       md += "| " + v.record.name + " | " + v.label + " | " + f(v.kr) + " | " + f(v.metrics.from_start.rms_percent) + " | " +
             f(v.metrics.steady.rms_percent) + " | " + f(v.metrics.steady.max_percent) + " | " +
-            (v.metrics.guard_tripped ? "tripped" : "quiet") + " |\n";
+            (v.metrics.guard_tripped ? "tripped" : "quiet") + " | " + (v.deployed ? "yes" : "no (tried)") + " |\n";
   }
   md += "\nRecords: the CSV files beside this report, rows as docs/timing.md states them.\n";
   return md;
@@ -176,10 +176,11 @@ magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& s
   prov["noise_sigma"] = c.noise.sigma;
   prov["stroke"] = {c.stroke.span_min, c.stroke.span_max};
   prov["margins"] = {{"memory_small_gain_worst", c.memory.worst}, {"memory_small_gain_nominal", c.memory.nominal},
-                     {"feedback_modulus_margin_min", 0.5}, {"checked_at", "gain 0.8/1/1.2, delay +0/+1"}};
+                     {"feedback_modulus_margin_min", 0.5}, {"checked_at", c.memory.note}};
   nlohmann::json ver = nlohmann::json::array();
   for (const auto& v : c.verification)
-    ver.push_back({{"reference", v.label}, {"steady_rms_percent", v.metrics.steady.rms_percent},
+    if (v.deployed)
+      ver.push_back({{"reference", v.label}, {"steady_rms_percent", v.metrics.steady.rms_percent},
                    {"guard_tripped", v.metrics.guard_tripped}});
   prov["verification"] = ver;
   f.provenance = prov;
@@ -304,7 +305,8 @@ int run(int argc, char** argv) {
   std::cout << "magctl-commission: wrote " << out_dir << "/controller.json (rig time " << magctl::commission::detail::fmt(c.rig_seconds)
             << " s)\n";
   for (const auto& v : c.verification)
-    std::cout << "  " << v.label << ": steady RMS " << magctl::commission::detail::fmt(v.metrics.steady.rms_percent) << " %\n";
+    if (v.deployed)
+      std::cout << "  " << v.label << ": steady RMS " << magctl::commission::detail::fmt(v.metrics.steady.rms_percent) << " %\n";
   return magctl::tools::flush_ok(std::cout) ? 0 : 1;
 }
 

@@ -448,6 +448,7 @@ struct MemoryDesign {
   double cutoff = 0;        ///< ω_c, rad/sample
   double cutoff_hz = 0;
   double gain = 0;          ///< kr
+  double gain_low = 0;      ///< kr in the low band (ω ≤ 0.1 ω_c, tapering to kr at 0.3 ω_c)
   int lead = 0;
   std::vector<double> filter, q;
   double worst = 0;         ///< max |Q (1 − e^{jωm} L P)| over the robust set
@@ -550,10 +551,11 @@ struct MemoryTarget {
 /// The predicted steady RMS error, relative to the amplitude, of the worst target with a memory
 /// (Q, kr L, m) on the nominal model: harmonic n's error without the memory (the target's
 /// weights, already times the feedback's sensitivity) times |1 − Q| / |1 − Q (1 − e^{jωm} L P)|
-/// plus the transient left after the target's periods, |Q (1 − e^{jωm} L P)|^periods.
+/// plus the transient left after the target's periods at `transient_rate` times that learning
+/// rate, |Q (1 − ρ e^{jωm} L P)|^periods (a hysteretic actuator may learn slower than its model).
 [[nodiscard]] inline double predicted_residual(const LinearModel& m, double kp, double ki, const std::vector<double>& filter,
                                                int lead, const std::vector<double>& q,
-                                               const std::vector<MemoryTarget>& targets) {
+                                               const std::vector<MemoryTarget>& targets, double transient_rate = 1) {
   double worst = 0;
   for (const auto& t : targets) {
     double sum = 0;
@@ -567,7 +569,11 @@ struct MemoryTarget {
       const double qv = q_response(q, w);
       const double loop = std::abs(qv * (1.0 - lp));
       const double steady = std::abs(1.0 - qv) / std::max(1e-12, std::abs(1.0 - qv * (1.0 - lp)));
-      const double e = loop < 1 ? steady + std::pow(loop, t.periods) : 1e3;
+      // The transient at `transient_rate` times the model's learning rate: a hysteretic actuator
+      // may learn slower than its linear model says (a Bouc–Wen rig: 0.85 per period where the
+      // model gave 0.67, about half the rate).
+      const double slow = std::abs(qv * (1.0 - transient_rate * lp));
+      const double e = loop < 1 ? steady + std::pow(std::min(slow, 1.0), t.periods) : 1e3;
       sum += w2 * e * e;
     }
     worst = std::max(worst, std::sqrt(0.5 * sum));
@@ -587,7 +593,8 @@ struct MemoryTarget {
 [[nodiscard]] inline MemoryDesign design_memory(const LinearModel& m, double kp, double ki, int max_lead,
                                                 const std::vector<LinearModel>& others = {},
                                                 const Uncertainty* unc = nullptr, int taps = 32, int q_half = 16,
-                                                double margin = 0.03, const std::vector<MemoryTarget>& targets = {}) {
+                                                double margin = 0.03, const std::vector<MemoryTarget>& targets = {},
+                                                double transient_rate = 1) {
   MemoryDesign best;
   double best_score = std::numeric_limits<double>::infinity();
   const double ladder[] = {0.5, 0.45, 0.4, 0.36, 0.32, 0.28, 0.25, 0.2, 0.16, 0.125, 0.1, 0.08, 0.063, 0.05};
@@ -621,43 +628,65 @@ struct MemoryTarget {
       t.weight[k] *= std::abs(1.0 / (1.0 + g * feedback_response(kp, ki, w)));
     }
   std::vector<std::vector<double>> fits;  // L per ladder step (unit gain)
+  std::vector<std::vector<double>> lows;  // L_W per ladder step (the low band's target)
   std::vector<int> leads;
-  const auto fit_l = [&](double wc, int& best_m) {
+  // L by least squares for a lead: e^{jωm} L P ≈ target(ω) over ω ≤ 1.5 ω_c.
+  const auto solve_l = [&](double wc, int lead, const auto& target, double* residual) {
     const int grid = 256;
     const double band = std::min(std::numbers::pi, 1.5 * wc);
-    double best_res = std::numeric_limits<double>::infinity();
-    std::vector<double> best_l;
-    for (int lead = 0; lead <= max_lead; ++lead) {
-      const auto n = static_cast<std::size_t>(taps);
-      std::vector<double> mm(n * n, 0.0), v(n, 0.0);
-      std::vector<cplx> row(n);
-      for (int g = 0; g <= grid; ++g) {
-        const double w = band * g / grid;
-        const cplx pw = learning_path(m, kp, ki, Perturbation{}, w);
-        for (std::size_t t = 0; t < n; ++t) row[t] = std::polar(1.0, w * (lead - static_cast<double>(t))) * pw;
-        for (std::size_t i = 0; i < n; ++i) {
-          v[i] += row[i].real();  // target 1 + 0j
-          for (std::size_t j = 0; j < n; ++j) mm[i * n + j] += (std::conj(row[i]) * row[j]).real();
-        }
+    const auto n = static_cast<std::size_t>(taps);
+    std::vector<double> mm(n * n, 0.0), v(n, 0.0);
+    std::vector<cplx> row(n);
+    for (int g = 0; g <= grid; ++g) {
+      const double w = band * g / grid;
+      const cplx pw = learning_path(m, kp, ki, Perturbation{}, w);
+      const double t = target(w);
+      for (std::size_t i = 0; i < n; ++i) row[i] = std::polar(1.0, w * (lead - static_cast<double>(i))) * pw;
+      for (std::size_t i = 0; i < n; ++i) {
+        v[i] += t * row[i].real();  // a real target t + 0j
+        for (std::size_t j = 0; j < n; ++j) mm[i * n + j] += (std::conj(row[i]) * row[j]).real();
       }
-      double tr = 0;
-      for (std::size_t i = 0; i < n; ++i) tr += mm[i * n + i];
-      for (std::size_t i = 0; i < n; ++i) mm[i * n + i] += 1e-6 * tr / static_cast<double>(n);
-      auto l = detail::spd_solve(mm, v, n);
+    }
+    double tr = 0;
+    for (std::size_t i = 0; i < n; ++i) tr += mm[i * n + i];
+    for (std::size_t i = 0; i < n; ++i) mm[i * n + i] += 1e-6 * tr / static_cast<double>(n);
+    auto l = detail::spd_solve(mm, v, n);
+    if (residual) {
       double res = 0;
       for (int g = 0; g <= grid; ++g) {
         const double w = band * g / grid;
         cplx lw = 0;
-        for (std::size_t t = 0; t < n; ++t) lw += l[t] * std::polar(1.0, -w * static_cast<double>(t));
-        res += std::norm(std::polar(1.0, w * lead) * lw * learning_path(m, kp, ki, Perturbation{}, w) - 1.0);
+        for (std::size_t i = 0; i < n; ++i) lw += l[i] * std::polar(1.0, -w * static_cast<double>(i));
+        res += std::norm(std::polar(1.0, w * lead) * lw * learning_path(m, kp, ki, Perturbation{}, w) - target(w));
       }
+      *residual = res;
+    }
+    return l;
+  };
+  const auto fit_l = [&](double wc, int& best_m) {
+    double best_res = std::numeric_limits<double>::infinity();
+    std::vector<double> best_l;
+    const auto one = [](double) { return 1.0; };
+    for (int lead = 0; lead <= max_lead; ++lead) {
+      double res = 0;
+      auto l = solve_l(wc, lead, one, &res);
       if (res < best_res) {
         best_res = res;
-        best_l = l;
+        best_l = std::move(l);
         best_m = lead;
       }
     }
     return best_l;
+  };
+  // The low band, where a delay or a phase the model misses costs little: W = 1 up to 0.1 ω_c,
+  // a raised cosine to 0 at 0.3 ω_c. L = kr L₁ + (kr_low − kr) L_W learns faster there.
+  const auto low_band = [](double wc) {
+    return [wc](double w) {
+      const double a = 0.1 * wc, b = 0.3 * wc;
+      if (w <= a) return 1.0;
+      if (w >= b) return 0.0;
+      return 0.5 * (1 + std::cos(std::numbers::pi * (w - a) / (b - a)));
+    };
   };
   const auto accept = [&](double frac, double kr, int lead, std::vector<double> l, std::vector<double> q, double worst) {
     best.ok = true;
@@ -681,6 +710,7 @@ struct MemoryTarget {
         int lead = 0;
         fits.push_back(fit_l(wc, lead));
         leads.push_back(lead);
+        lows.push_back(solve_l(wc, lead, low_band(wc), nullptr));
       }
       const auto q_sinc = design_q(wc, q_half);
       for (const double kr : gains) {
@@ -693,10 +723,32 @@ struct MemoryTarget {
           worst = std::max(worst, std::abs(q_response(q_sinc, std::numbers::pi * static_cast<double>(i) /
                                                                   static_cast<double>(sens.size() - 1))) * sens[i]);
         if (!(worst <= 1 - margin)) continue;
-        const double score = targeted ? predicted_residual(m, kp, ki, l, leads[f], q_sinc, felt) : 0;
+        // The low band learns as fast as the check allows: a slow reference's transient is what
+        // a short run sees of it.
+        double kr_low = kr;
+        if (targeted)
+          for (const double lo : gains) {
+            if (!(lo > kr)) break;
+            std::vector<double> l2 = l;
+            for (std::size_t i = 0; i < l2.size(); ++i) l2[i] += (lo - kr) * lows[f][i];
+            const auto s2 = learning_sensitivity(m, kp, ki, set, others, l2, leads[f], unc);
+            double w2 = 0;
+            for (std::size_t i = 0; i < s2.size(); ++i)
+              w2 = std::max(w2, std::abs(q_response(q_sinc, std::numbers::pi * static_cast<double>(i) /
+                                                            static_cast<double>(s2.size() - 1))) * s2[i]);
+            if (w2 <= 1 - margin) {
+              l = std::move(l2);
+              worst = w2;
+              kr_low = lo;
+              break;
+            }
+          }
+        const double score = targeted ? predicted_residual(m, kp, ki, l, leads[f], q_sinc, felt, transient_rate) : 0;
         if (score < best_score) {
           best_score = score;
           accept(frac, kr, leads[f], l, q_sinc, worst);
+          best.gain_low = kr_low;
+          if (kr_low != kr) best.note += "; below " + std::to_string(0.1 * frac) + " pi kr = " + std::to_string(kr_low);
         }
         if (!targeted) return best;
       }

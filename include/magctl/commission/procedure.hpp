@@ -51,6 +51,7 @@ struct VerificationResult {
   Record record;
   RunMetrics metrics;
   double kr = 0;
+  bool deployed = true;  ///< run with the design the controller file holds (false: a design tried and not kept)
 };
 
 /// Everything the commissioning found and chose (the provenance of the controller file).
@@ -241,9 +242,13 @@ inline std::string fmt(double v, int digits = 4) {
     sig.reset();
     targets.push_back(memory_target(x, 2 * std::numbers::pi * f0 / fs, std::max(1.0, 2 * f0)));
   }
-  c.memory = design_memory(model, c.feedback.kp, 0, max_lead, others, &c.uncertainty, 32,
-                           static_cast<int>(DeployedController::q_half), 0.03, targets);
-  if (c.memory.ok) c.memory.cutoff_hz = c.memory.cutoff * fs / (2 * std::numbers::pi);
+  const auto design = [&](double transient_rate) {
+    auto d = design_memory(model, c.feedback.kp, 0, max_lead, others, &c.uncertainty, 32,
+                           static_cast<int>(DeployedController::q_half), 0.03, targets, transient_rate);
+    if (d.ok) d.cutoff_hz = d.cutoff * fs / (2 * std::numbers::pi);
+    return d;
+  };
+  c.memory = design(1);
   say("memory: " + c.memory.note + (c.memory.ok ? " (Q cutoff " + detail::fmt(c.memory.cutoff_hz) + " Hz)" : ""));
 
   DeployedParams& p = c.params;
@@ -254,62 +259,119 @@ inline std::string fmt(double v, int digits = 4) {
   // The sensor's range: the stroke widened by its span each way (a reading beyond is a glitch).
   p.y_min = c.stroke.span_min - span;
   p.y_max = c.stroke.span_max + span;
-  p.memory = c.memory.ok;
-  p.kp = c.memory.ok ? c.feedback.kp : c.feedback.kp_alone;
-  p.ki = c.memory.ok ? 0 : c.feedback.ki_alone;
-  if (c.memory.ok) {
-    p.lead = c.memory.lead;
-    p.filter_taps = static_cast<int>(c.memory.filter.size());
-    for (std::size_t i = 0; i < c.memory.filter.size(); ++i) p.filter[i] = c.memory.filter[i];
-    for (std::size_t i = 0; i < c.memory.q.size(); ++i) p.q[i] = c.memory.q[i];
-    p.memory_limit = c.u_hi - c.u_lo;
-    p.guard_floor = 9 * c.noise.sigma * c.noise.sigma + 1e-12 * span * span;
-  }
+  const auto deploy = [&](const MemoryDesign& md) {
+    p.memory = md.ok;
+    p.kp = md.ok ? c.feedback.kp : c.feedback.kp_alone;
+    p.ki = md.ok ? 0 : c.feedback.ki_alone;
+    if (md.ok) {
+      p.lead = md.lead;
+      p.filter_taps = static_cast<int>(md.filter.size());
+      for (std::size_t i = 0; i < md.filter.size(); ++i) p.filter[i] = md.filter[i];
+      for (std::size_t i = 0; i < md.q.size(); ++i) p.q[i] = md.q[i];
+      p.memory_limit = c.u_hi - c.u_lo;
+      p.guard_floor = 9 * c.noise.sigma * c.noise.sigma + 1e-12 * span * span;
+    }
+  };
+  deploy(c.memory);
 
   // Verification on the rig: each reference for about 25 periods (1 … 3 s), within the budget.
-  for (std::size_t i = 0; i < spec.references.size(); ++i) {
-    auto ref = spec.references[i].signal;
-    const double f0 = ref.fundamental_hz;
-    double seconds = f0 > 0 ? std::clamp(25 / f0, 1.0, 3.0) : 1.0;
-    const double left = budget_left() / static_cast<double>(spec.references.size() - i);
-    seconds = std::min(seconds, std::max(0.2, left - 0.1));
-    DeployedParams vp = p;
-    const double np = f0 > 0 ? learning_period(fs / f0, vp.lead, static_cast<int>(DeployedController::q_half),
-                                               static_cast<double>(DeployedController::max_period))
-                             : 0;
-    const bool periodic = np > 0;
-    if (vp.memory && periodic) vp.period = np;
-    else if (vp.memory) {
-      vp.memory = false;
-      vp.kp = c.feedback.kp_alone;
-      vp.ki = c.feedback.ki_alone;
+  // `share`: the part of the budget left that this pass may use.
+  const auto verify_all = [&](double share) -> Result<std::vector<VerificationResult>> {
+    std::vector<VerificationResult> out;
+    const double pass_budget = share * budget_left();
+    const double pass_start = narrowed.seconds();
+    for (std::size_t i = 0; i < spec.references.size(); ++i) {
+      auto ref = spec.references[i].signal;
+      const double f0 = ref.fundamental_hz;
+      double seconds = f0 > 0 ? std::clamp(25 / f0, 1.0, 3.0) : 1.0;
+      const double left = (pass_budget - (narrowed.seconds() - pass_start)) / static_cast<double>(spec.references.size() - i);
+      seconds = std::min(seconds, std::max(0.2, left - 0.1));
+      DeployedParams vp = p;
+      const double np = f0 > 0 ? learning_period(fs / f0, vp.lead, static_cast<int>(DeployedController::q_half),
+                                                 static_cast<double>(DeployedController::max_period))
+                               : 0;
+      const bool periodic = np > 0;
+      if (vp.memory && periodic) vp.period = np;
+      else if (vp.memory) {
+        vp.memory = false;
+        vp.kp = c.feedback.kp_alone;
+        vp.ki = c.feedback.ki_alone;
+      }
+      for (int attempt = 0; attempt < 2; ++attempt) {
+        auto holder = DeployedController::make_unique(vp);
+        if (!holder) return make_error(holder.error().code, "commission: the designed controller is refused: ", holder.error().what());
+        auto rec = run_closed_loop(s, "verify_" + std::to_string(c.verification.size() + out.size() + 1), **holder, ref,
+                                   static_cast<std::int64_t>(std::llround(seconds * fs)));
+        if (!rec) return rec.error();
+        VerificationResult v;
+        v.label = ref.label;
+        v.metrics = run_metrics(*rec);
+        v.kr = vp.memory ? c.memory.gain : 0;
+        v.record = std::move(*rec);
+        say(v.record.name + " (" + v.label + ", " + detail::fmt(seconds) + " s): steady RMS " +
+            detail::fmt(v.metrics.steady.rms_percent) + " %, max " + detail::fmt(v.metrics.steady.max_percent) + " %" +
+            (v.metrics.guard_tripped ? ", guard tripped" : ""));
+        const bool bad = v.metrics.guard_tripped || !(v.metrics.steady.rms_percent <= 100);
+        out.push_back(std::move(v));
+        if (!bad || !vp.memory || attempt == 1) break;
+        // Half the learning gain, for every reference from now on.
+        for (int t = 0; t < p.filter_taps; ++t) p.filter[static_cast<std::size_t>(t)] *= 0.5;
+        vp.filter = p.filter;
+        c.memory.gain *= 0.5;
+        c.memory.gain_low *= 0.5;
+        for (auto& x : c.memory.filter) x *= 0.5;
+        say("verification: the memory did not settle; learning gain halved to " + detail::fmt(c.memory.gain));
+      }
     }
-    for (int attempt = 0; attempt < 2; ++attempt) {
-      auto holder = DeployedController::make_unique(vp);
-      if (!holder) return make_error(holder.error().code, "commission: the designed controller is refused: ", holder.error().what());
-      auto rec = run_closed_loop(s, "verify_" + std::to_string(i + 1), **holder, ref,
-                                 static_cast<std::int64_t>(std::llround(seconds * fs)));
-      if (!rec) return rec.error();
-      VerificationResult v;
-      v.label = ref.label;
-      v.metrics = run_metrics(*rec);
-      v.kr = vp.memory ? c.memory.gain : 0;
-      v.record = std::move(*rec);
-      say(v.record.name + " (" + v.label + ", " + detail::fmt(seconds) + " s): steady RMS " +
-          detail::fmt(v.metrics.steady.rms_percent) + " %, max " + detail::fmt(v.metrics.steady.max_percent) + " %" +
-          (v.metrics.guard_tripped ? ", guard tripped" : ""));
-      const bool bad = v.metrics.guard_tripped || !(v.metrics.steady.rms_percent <= 100);
-      c.verification.push_back(std::move(v));
-      if (!bad || !vp.memory || attempt == 1) break;
-      // Half the learning gain, for every reference from now on.
-      for (int t = 0; t < p.filter_taps; ++t) p.filter[static_cast<std::size_t>(t)] *= 0.5;
-      vp.filter = p.filter;
-      c.memory.gain *= 0.5;
-      say("verification: the memory did not settle; learning gain halved to " + detail::fmt(c.memory.gain));
+    return out;
+  };
+  const auto worst_of = [](const std::vector<VerificationResult>& vs) {
+    double w = 0;
+    for (const auto& v : vs) w = std::max(w, v.metrics.guard_tripped ? 1e9 : v.metrics.steady.rms_percent);
+    return w;
+  };
+  auto first = verify_all(0.5);
+  if (!first) return first.error();
+  double worst = worst_of(*first);
+  for (auto& v : *first) c.verification.push_back(std::move(v));
+  // A reference above the goal: the actuator may learn slower than its linear model (hysteresis).
+  // The design for half the model's learning rate (it favours a faster memory for slow
+  // references) is verified too, and the better of the two on the rig is kept.
+  if (c.memory.ok && worst > spec.goal_rms_percent && budget_left() > 1) {
+    MemoryDesign alt = design(0.5);
+    if (alt.ok && (alt.lead != c.memory.lead || alt.gain != c.memory.gain || alt.cutoff != c.memory.cutoff ||
+                   alt.gain_low != c.memory.gain_low)) {
+      say("memory: verified at " + detail::fmt(worst) + " % against the goal of " + detail::fmt(spec.goal_rms_percent) +
+          " %: the design for half the model's learning rate, " + alt.note);
+      const DeployedParams kept = p;
+      const MemoryDesign kept_design = c.memory;
+      c.memory = alt;
+      deploy(c.memory);
+      auto second = verify_all(1.0);
+      if (!second) return second.error();
+      const double worst2 = worst_of(*second);
+      for (auto& v : *second) c.verification.push_back(std::move(v));
+      const std::size_t n2 = second->size();
+      const auto mark = [&](bool second_kept) {
+        for (std::size_t i = 0; i < c.verification.size(); ++i) {
+          const bool in_second = i + n2 >= c.verification.size();
+          c.verification[i].deployed = second_kept == in_second;
+        }
+      };
+      if (worst2 < worst) {
+        mark(true);
+        say("memory: kept the design for half the learning rate (worst verified " + detail::fmt(worst2) + " % against " +
+            detail::fmt(worst) + " %)");
+      } else {
+        mark(false);
+        c.memory = kept_design;
+        p = kept;
+        say("memory: kept the first design (worst verified " + detail::fmt(worst) + " % against " + detail::fmt(worst2) + " %)");
+      }
     }
   }
   for (const auto& v : c.verification)
-    if (v.metrics.steady.rms_percent > spec.goal_rms_percent)
+    if (v.deployed && v.metrics.steady.rms_percent > spec.goal_rms_percent)
       say("goal: " + v.label + " verified at " + detail::fmt(v.metrics.steady.rms_percent) + " % steady RMS, above the goal of " +
           detail::fmt(spec.goal_rms_percent) + " % (a verification run is short: track longer to see the settled figure)");
   c.rig_seconds = narrowed.seconds();
