@@ -134,14 +134,30 @@ void BM_AdaptiveLearning(benchmark::State& state) {
   benchmark::DoNotOptimize(c->state().rescalings);
 }
 
+/// The re-scaling alone (`set_gain_scale`: kp, ki and the 32 learning taps), the adaptation's
+/// re-design step, alternating between two scales so that every call does the work.
+template <class S>
+void BM_SetGainScale(benchmark::State& state) {
+  auto c = Ctl<S>::make_unique(params<S>(true)).value();
+  bool flip = false;
+  for (auto _ : state) {
+    flip = !flip;
+    benchmark::DoNotOptimize(c->set_gain_scale(flip ? S(0.9) : S(1.1)));
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
 BENCHMARK_TEMPLATE(BM_BareLearning, double);
 BENCHMARK_TEMPLATE(BM_LearningController, double);
 BENCHMARK_TEMPLATE(BM_LearningFeedbackOnly, double);
 BENCHMARK_TEMPLATE(BM_AdaptiveLearning, double);
+BENCHMARK_TEMPLATE(BM_SetGainScale, double);
 BENCHMARK_TEMPLATE(BM_BareLearning, float);
 BENCHMARK_TEMPLATE(BM_LearningController, float);
 BENCHMARK_TEMPLATE(BM_LearningFeedbackOnly, float);
 BENCHMARK_TEMPLATE(BM_AdaptiveLearning, float);
+BENCHMARK_TEMPLATE(BM_SetGainScale, float);
 
 }  // namespace
 
