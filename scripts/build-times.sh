@@ -13,13 +13,35 @@
 #                  peak RSS of one TU from disturbing another)
 #   --target T     build only T (repeatable; default: all)
 #   --top N        how many of the slowest steps to list (default 10)
+#   --budget S     fail (exit 3) when one compile step costs more than S CPU seconds (user + sys),
+#                  naming each: the per-TU budget of the build (scripts/test.sh checks 240)
 # The compiler and linker are run through this script (CMAKE_CXX_COMPILER_LAUNCHER and
 # CMAKE_CXX_LINKER_LAUNCHER, set in the cache), which writes one line per step to
 # DIR/build-times.log: wall s, user s, sys s, peak RSS KiB, output file.
 # Outside a timed build (MAGCTL_BUILD_TIMES_LOG unset) the launcher just runs the command.
+#
+#   scripts/build-times.sh --check LOG S   the budget check alone, on a log a build wrote
+#                                          through the launcher (scripts/test.sh does this)
 set -euo pipefail
 
 self=$(readlink -f "$0")
+
+# over_budget LOG S DIR: the compile steps of LOG above S CPU seconds, one per line.
+over_budget() {
+  awk -v b="$2" '$5 ~ /\.o$/ && $2 + $3 > b { printf "  %.1f CPU-s  %s\n", $2 + $3, $5 }' "$1" | sed "s|$3/||"
+}
+
+if [ "${1:-}" = "--check" ]; then
+  [ $# = 3 ] || { echo "usage: build-times.sh --check LOG BUDGET_S" >&2; exit 2; }
+  over=$(over_budget "$2" "$3" "$(dirname "$(readlink -f "$2")")")
+  if [ -n "$over" ]; then
+    echo "build-times: over the per-TU budget of $3 CPU-s:"
+    echo "$over"
+    exit 3
+  fi
+  echo "build-times: $(grep -c '\.o$' "$2" || true) compiled TUs, each within the per-TU budget of $3 CPU-s"
+  exit 0
+fi
 
 if [ "${1:-}" = "--wrap" ]; then
   shift
@@ -46,6 +68,7 @@ src=$(cd "$(dirname "$self")/.." && pwd)
 reuse=0
 jobs=1
 top=10
+budget=
 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -57,8 +80,9 @@ while [ $# -gt 0 ]; do
     -j*) jobs=${1#-j}; shift ;;
     --target) targets+=(--target "$2"); shift 2 ;;
     --top) top=$2; shift 2 ;;
+    --budget) budget=$2; shift 2 ;;
     --) shift; break ;;
-    -h|--help) sed -n '2,21p' "$self"; exit 0 ;;
+    -h|--help) sed -n '2,26p' "$self"; exit 0 ;;
     *) echo "build-times.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -104,4 +128,13 @@ awk -v wall="$wall" -v user="$user" -v sys="$sys" '
            wall / 60, (user + sys) / 60
   }' "$log"
 echo "load average: $load_before before, $load_after after"
+if [ -n "$budget" ] && [ "$status" = 0 ]; then
+  over=$(over_budget "$log" "$budget" "$dir")
+  if [ -n "$over" ]; then
+    echo "build-times: over the per-TU budget of $budget CPU-s:"
+    echo "$over"
+    exit 3
+  fi
+  echo "build-times: every compiled TU within the per-TU budget of $budget CPU-s"
+fi
 exit "$status"

@@ -7,7 +7,7 @@ set -euo pipefail
 profile=${1:-test}
 
 packages=(cmake g++ make libeigen3-dev catch2 libnlopt-dev libbenchmark-dev nlohmann-json3-dev gnuplot-nox)
-test_packages=(clang libclang-rt-14-dev libcomedi-dev gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm)
+test_packages=(time clang libclang-rt-14-dev libcomedi-dev gcc-arm-none-eabi libstdc++-arm-none-eabi-newlib libnewlib-arm-none-eabi qemu-system-arm)
 case "$profile" in
   demo) ;;
   test) packages+=("${test_packages[@]}") ;;
