@@ -112,61 +112,8 @@ std::string report_md(const Commissioning& c, const Spec& spec, double cpu_s) {
 }
 
 magctl::io::ControllerFile controller_file(const Commissioning& c, const Spec& spec, bool adaptive) {
-  magctl::io::ControllerFile f;
-  const auto& p = c.params;
-  f.sample_rate_hz = c.rig.sample_rate_hz;
-  f.u_unit = c.rig.u_unit;
-  f.y_unit = c.rig.y_unit;
-  f.u_min = p.u_min;
-  f.u_max = p.u_max;
-  f.u_bias = p.u_bias;
-  f.y_min = p.y_min;
-  f.y_max = p.y_max;
-  f.kp = c.memory.ok ? c.feedback.kp : c.feedback.kp_alone;
-  f.ki = c.memory.ok ? 0 : c.feedback.ki_alone;
-  f.kp_alone = c.feedback.kp_alone;
-  f.ki_alone = c.feedback.ki_alone;
-  f.memory = p.memory;
-  if (p.memory) {
-    f.lead = p.lead;
-    f.filter.assign(p.filter.begin(), p.filter.begin() + p.filter_taps);
-    f.q.assign(p.q.begin(), p.q.end());
-    f.memory_limit = p.memory_limit;
-    f.guard_ratio = p.guard_ratio;
-    f.guard_periods = p.guard_periods;
-    f.guard_floor = p.guard_floor;
-    f.guard_decay = p.guard_decay;
-  }
-  if (adaptive && p.memory) {
-    // The gain adaptation (control/adaptive_learning.hpp) against the design model as identified
-    // (ρ₀ = 1): a memory of about 0.5 s, 20 re-scalings a second by at most 5 % each, after 1 s
-    // of estimates; plausible within a factor 4 either way. The excitation floor: the power of
-    // Δŷ for 10 % of the slowest, smallest reference (a sine A at ω: A² (1 − cos ω)).
-    const auto& m = c.identifications[c.chosen_level].model;
-    magctl::io::AdaptationFile a;
-    a.a = m.a;
-    a.b = m.b;
-    a.nk = m.nk;
-    const double fs = c.rig.sample_rate_hz;
-    a.forgetting = std::clamp(1 - 1 / (0.5 * fs), 0.9001, 1.0);
-    a.update_every = std::max(1, static_cast<int>(std::lround(fs / 20)));
-    a.warmup = std::max(1, static_cast<int>(std::lround(fs)));
-    a.reference_gain = 1;
-    a.min_ratio = 0.25;
-    a.max_ratio = 4;
-    double floor = std::numeric_limits<double>::infinity();
-    for (const auto& r : spec.references) {
-      const double amp = 0.1 * 0.5 * (r.max - r.min);
-      const double f0 = r.signal.fundamental_hz > 0 ? r.signal.fundamental_hz : 10;
-      floor = std::min(floor, amp * amp * (1 - std::cos(2 * std::numbers::pi * f0 / fs)));
-    }
-    if (!(floor > 0) || !std::isfinite(floor)) {
-      const double amp = 0.01 * (c.stroke.span_max - c.stroke.span_min);
-      floor = amp * amp * (1 - std::cos(2 * std::numbers::pi * 10 / fs));
-    }
-    a.min_power = floor;
-    f.adaptation = a;
-  }
+  magctl::io::ControllerFile f = controller_file_of(c);
+  if (adaptive && c.params.memory) f.adaptation = default_adaptation(c, spec);
   nlohmann::json prov;
   prov["tool"] = "magctl-commission";
   prov["rig"] = c.rig.name;

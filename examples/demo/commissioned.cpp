@@ -1,12 +1,15 @@
 // The demo's commissioning section (commissioned.hpp).
 #include "commissioned.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 
 #include "magctl/commission/procedure.hpp"
 #include "magctl/io/controller_file.hpp"
+#include "magctl/sim/thermal_actuator.hpp"
 
 #include "../commission/sim_rig.hpp"
 #include "../commission/tool.hpp"
@@ -60,24 +63,7 @@ int run_commissioning(const std::string& out_dir) {
               c->stroke.span_min, c->stroke.span_max, c->noise.sigma, m.a.size() - 1, m.b.size(), m.nk, m.fit_percent);
   std::printf("  %s\n  %s\n", c->feedback.note.c_str(), c->memory.note.c_str());
   // The written controller, on a fresh rig, 3 s per amplitude.
-  magctl::io::ControllerFile file;
-  const auto& p = c->params;
-  file.sample_rate_hz = fs;
-  file.u_min = p.u_min;
-  file.u_max = p.u_max;
-  file.u_bias = p.u_bias;
-  file.y_min = p.y_min;
-  file.y_max = p.y_max;
-  file.kp = p.kp;
-  file.ki = p.ki;
-  file.kp_alone = c->feedback.kp_alone;
-  file.ki_alone = c->feedback.ki_alone;
-  file.memory = p.memory;
-  file.lead = p.lead;
-  file.filter.assign(p.filter.begin(), p.filter.begin() + p.filter_taps);
-  file.q.assign(p.q.begin(), p.q.end());
-  file.memory_limit = p.memory_limit;
-  file.guard_floor = p.guard_floor;
+  const magctl::io::ControllerFile file = controller_file_of(*c);
   std::filesystem::create_directories(std::filesystem::path(out_dir) / "commissioning");
   if (auto e = magctl::tools::write_output_file(out_dir + "/commissioning/controller.json",
                                                 magctl::io::to_json(file).dump(2) + "\n"))
@@ -103,6 +89,81 @@ int run_commissioning(const std::string& out_dir) {
       return fail(*e);
   }
   std::printf("\n");
+  return 0;
+}
+
+int run_warming(const std::string& out_dir) {
+  using namespace magctl::commission;
+  namespace t = magctl::commission::tool;
+  const auto fail = [](const std::string& what) {
+    std::fprintf(stderr, "magctl-demo: warming: %s\n", what.c_str());
+    return 1;
+  };
+  // Commissioned cold for 20 um at 50 Hz about 10 um (room for the rod's expansion), then run
+  // for 60 s on the same actuator with its thermal state (heat capacity 20 J/K: docs/adaptive.md).
+  auto rig = SimRig::from_text(rig_text, "terfenol rig");
+  if (!rig) return fail(std::string(rig.error().what()));
+  const double fs = (*rig)->info().sample_rate_hz;
+  Spec spec;
+  t::Failure f;
+  auto r = t::make_reference({{"type", "sine"}, {"amplitude_um", 20}, {"frequency_hz", 50}, {"offset_um", 10}}, fs, "", "demo", f);
+  if (!r) return fail(f.message);
+  spec.references.push_back(std::move(*r));
+  std::fflush(stdout);
+  std::fprintf(stderr, "0b. commissioning for 20 um about 10 um, then 60 s on the actuator warming up\n");
+  auto c = commission(**rig, spec);
+  if (!c) return fail(std::string(c.error().what()));
+  if (c->outcome == Commissioning::Outcome::infeasible || !c->params.memory) return fail("no memory was designed");
+  magctl::io::ControllerFile fixed = controller_file_of(*c), adaptive = fixed;
+  adaptive.adaptation = default_adaptation(*c, spec);
+  auto doc = nlohmann::json::parse(rig_text);
+  doc["plant"] = {{"type", "jiles_atherton"}, {"thermal", {{"heat_capacity", 20}}}};
+  const std::string warm_text = doc.dump();
+  std::printf("== 0b. The actuator warming up (docs/adaptive.md): 60 s, 20 um at 50 Hz about 10 um\n");
+  std::printf("  %-28s %14s %12s %14s %12s\n", "controller file", "worst 1 s [%]", "last 1 s [%]", "rod warmed [K]",
+              "gain scale");
+  std::filesystem::create_directories(std::filesystem::path(out_dir) / "warming");
+  for (const auto* file : {&fixed, &adaptive}) {
+    auto warm = SimRig::from_text(warm_text, "warming rig");
+    if (!warm) return fail(std::string(warm.error().what()));
+    auto params = magctl::io::controller_params_for<DeployedController::max_period, DeployedController::max_filter,
+                                                    DeployedController::q_half>(*file, spec.references[0].signal.fundamental_hz);
+    if (!params) return fail(std::string(params.error().what()));
+    Session s(**warm);
+    const auto samples = static_cast<std::int64_t>(60 * fs);
+    magctl::Result<Record> rec = magctl::make_error(magctl::ErrorCode::invalid_argument, "not run");
+    double scale = 1;
+    if (file->adaptation) {
+      auto ap = magctl::io::adaptation_params_for<8, 16>(*file->adaptation);
+      if (!ap) return fail(std::string(ap.error().what()));
+      auto made = magctl::io::HostAdaptiveController::make_unique(*params, *ap);
+      if (!made) return fail(std::string(made.error().what()));
+      rec = run_closed_loop(s, "warming", **made, spec.references[0].signal, samples);
+      scale = (*made)->state().scale;
+    } else {
+      auto made = DeployedController::make_unique(*params);
+      if (!made) return fail(std::string(made.error().what()));
+      rec = run_closed_loop(s, "warming", **made, spec.references[0].signal, samples);
+    }
+    if (!rec) return fail(std::string(rec.error().what()));
+    double worst = 0;
+    for (double t0 = 3; t0 + 1 <= 60 + 1e-9; t0 += 1) worst = std::max(worst, window_metrics(*rec, t0, t0 + 1).rms_percent);
+    // The rod's temperature from the commands applied, by the plant's own heat equation
+    // (sim/thermal_actuator.hpp's defaults, C_th = 20 J/K): θ' = (P R_th − (θ − T_a)) / τ.
+    const magctl::sim::ThermalParams<double> th{};
+    const double tau = th.thermal_resistance * 20, decay = std::exp(-1 / (fs * tau));
+    double rise = 0;
+    for (double u : rec->u) {
+      const double power = th.coil_resistance * (th.current_per_volt * u) * (th.current_per_volt * u);
+      rise = rise * decay + power * th.thermal_resistance * (1 - decay);
+    }
+    const char* name = file->adaptation ? "commissioned, --adaptive" : "commissioned (fixed)";
+    std::printf("  %-28s %14.3f %12.3f %14.1f %12.3f\n", name, worst, window_metrics(*rec, 59, 60).rms_percent, rise, scale);
+    if (auto e = magctl::tools::write_output_file(out_dir + "/warming/" + (file->adaptation ? "adaptive" : "fixed") + ".csv",
+                                                  t::record_csv(*rec)))
+      return fail(*e);
+  }
+  std::printf("  (the memory follows the drift; adaptation matters when the gain leaves the checked range)\n\n");
   return 0;
 }
 

@@ -11,4 +11,8 @@ namespace demo {
 /// or 1 with the reason on stderr.
 int run_commissioning(const std::string& out_dir);
 
+/// The actuator warming up: commissioned cold for 20 um about 10 um, the fixed and the adaptive
+/// controller files run 60 s on the thermal actuator (docs/adaptive.md); writes DIR/warming/….
+int run_warming(const std::string& out_dir);
+
 }  // namespace demo

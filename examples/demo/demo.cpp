@@ -170,6 +170,7 @@ int main(int argc, char** argv) {
 #if defined(MAGCTL_DEMO_COMMISSIONING)
   // ---- 0. The actuator commissioned with one call (docs/commissioning.md) --------------------
   if (demo::run_commissioning(out.string()) != 0) return 1;
+  if (demo::run_warming(out.string()) != 0) return 1;
 #endif
 
   // ---- 1. Excitation ----------------------------------------------------------------------

@@ -379,4 +379,66 @@ inline std::string fmt(double v, int digits = 4) {
   return c;
 }
 
+/// The controller file's `"adaptation"` section for a commissioning (`magctl-commission
+/// --adaptive`, docs/adaptive.md): the design model as identified (ρ₀ = 1), a 0.5 s estimator
+/// memory, 20 re-scalings a second by at most 5 % each after 1 s of estimates, plausible within
+/// × 4 either way, and the excitation floor: the power of Δŷ for 10 % of the slowest, smallest
+/// reference (a sine of amplitude A at ω: A² (1 − cos ω)).
+[[nodiscard]] inline io::AdaptationFile default_adaptation(const Commissioning& c, const Spec& spec) {
+  const auto& m = c.identifications[c.chosen_level].model;
+  io::AdaptationFile a;
+  a.a = m.a;
+  a.b = m.b;
+  a.nk = m.nk;
+  const double fs = c.rig.sample_rate_hz;
+  a.forgetting = std::clamp(1 - 1 / (0.5 * fs), 0.9001, 1.0);
+  a.update_every = std::max(1, static_cast<int>(std::lround(fs / 20)));
+  a.warmup = std::max(1, static_cast<int>(std::lround(fs)));
+  a.reference_gain = 1;
+  a.min_ratio = 0.25;
+  a.max_ratio = 4;
+  double floor = std::numeric_limits<double>::infinity();
+  for (const auto& r : spec.references) {
+    const double amp = 0.1 * 0.5 * (r.max - r.min);
+    const double f0 = r.signal.fundamental_hz > 0 ? r.signal.fundamental_hz : 10;
+    floor = std::min(floor, amp * amp * (1 - std::cos(2 * std::numbers::pi * f0 / fs)));
+  }
+  if (!(floor > 0) || !std::isfinite(floor)) {
+    const double amp = 0.01 * (c.stroke.span_max - c.stroke.span_min);
+    floor = amp * amp * (1 - std::cos(2 * std::numbers::pi * 10 / fs));
+  }
+  a.min_power = floor;
+  return a;
+}
+
+/// The controller file of a commissioning (its provenance is the caller's).
+[[nodiscard]] inline io::ControllerFile controller_file_of(const Commissioning& c) {
+  io::ControllerFile f;
+  const auto& p = c.params;
+  f.sample_rate_hz = c.rig.sample_rate_hz;
+  f.u_unit = c.rig.u_unit;
+  f.y_unit = c.rig.y_unit;
+  f.u_min = p.u_min;
+  f.u_max = p.u_max;
+  f.u_bias = p.u_bias;
+  f.y_min = p.y_min;
+  f.y_max = p.y_max;
+  f.kp = c.memory.ok ? c.feedback.kp : c.feedback.kp_alone;
+  f.ki = c.memory.ok ? 0 : c.feedback.ki_alone;
+  f.kp_alone = c.feedback.kp_alone;
+  f.ki_alone = c.feedback.ki_alone;
+  f.memory = p.memory;
+  if (p.memory) {
+    f.lead = p.lead;
+    f.filter.assign(p.filter.begin(), p.filter.begin() + p.filter_taps);
+    f.q.assign(p.q.begin(), p.q.end());
+    f.memory_limit = p.memory_limit;
+    f.guard_ratio = p.guard_ratio;
+    f.guard_periods = p.guard_periods;
+    f.guard_floor = p.guard_floor;
+    f.guard_decay = p.guard_decay;
+  }
+  return f;
+}
+
 }  // namespace magctl::commission
