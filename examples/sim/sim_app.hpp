@@ -1485,8 +1485,14 @@ inline constexpr std::string_view sim_usage =
     }
     const bool is_switch = flag == "--json" || flag == "--progress";
     const bool takes_value = flag == "--scenario" || flag == "--trace" || flag == "--plot";
-    if (!is_switch && !takes_value)
-      return make_error(ErrorCode::invalid_argument, "unknown argument '", std::string(flag).substr(0, 40), "'");
+    if (!is_switch && !takes_value) {
+      // Bounded (the error message has a fixed capacity), marked when cut; a scenario file
+      // given without its flag is named for what it likely is.
+      const std::string shown = flag.size() > 40 ? std::string(flag.substr(0, 37)) + "..." : std::string(flag);
+      const bool json_file = flag.size() > 5 && flag.substr(flag.size() - 5) == ".json" && flag.front() != '-';
+      return make_error(ErrorCode::invalid_argument, "unknown argument '", shown, "'",
+                        json_file ? " (a scenario is given as --scenario FILE.json)" : "");
+    }
     if (std::find(seen.begin(), seen.end(), flag) != seen.end())
       return make_error(ErrorCode::invalid_argument, flag, " given twice");
     seen.push_back(flag);
