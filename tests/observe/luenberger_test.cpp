@@ -394,6 +394,42 @@ TEMPLATE_TEST_CASE("The innovation includes D u: with D != 0 the estimate conver
   }
 }
 
+TEMPLATE_TEST_CASE("A finite but absurd measurement (the type's largest) never poisons the state", "[observe][luenberger][faults]",
+                   float, double) {
+  using S = TestType;
+  const S huge = std::numeric_limits<S>::max();  // 1e308 in double, 3e38 in float
+  const auto sys = thesis_plant<S>();
+  for_each_constant<ObserverForm::predictor, ObserverForm::current>([&](auto observer_form) {
+    constexpr ObserverForm form = decltype(observer_form)::value;
+    INFO(to_string(form) << " form");
+    for (const bool ranged : {false, true}) {
+      INFO("measurement range set: " << ranged);
+      auto obs = LuenbergerObserver<S, 2, form>::make(sys, gain_for(sys, {0.8, 0.8}, form)).value();
+      if (ranged) REQUIRE(obs.set_measurement_range(S(-100), S(100)));
+      auto plant = DiscretePlant<S, 2>::make(sys, Vec<S, 2>(S(10), S(-5))).value();
+      double err = 0;
+      for (int k = 0; k < 700; ++k) {
+        const S u = S(eq37(k));
+        const Vec<S, 2> x = plant.state();
+        const S y = plant.step(u);
+        const bool glitch = k == 300;
+        obs.step(u, glitch ? huge : y);
+        REQUIRE(is_finite(obs.estimate()));  // never inf or NaN: before the fix, inf for good
+        if (glitch) CHECK(obs.faults() != Fault::none);
+        if (glitch && ranged) CHECK(has(obs.faults(), Fault::out_of_range));
+        const Vec<S, 2> truth = form == ObserverForm::predictor ? plant.state() : x;
+        err = (dbl<S>(truth) - dbl<S>(obs.estimate())).norm();
+      }
+      // The range drops the sample; without it the overflowing update is not taken: either way
+      // the estimate is back at the truth (poles 0.8: 400 samples shrink an error by 1e-38).
+      CHECK(err < 1e-2);
+    }
+  });
+  auto obs = LuenbergerObserver<S, 2>::make(sys, gain_for(sys, {0.8, 0.8}, ObserverForm::predictor)).value();
+  CHECK_FALSE(obs.set_measurement_range(S(1), S(-1)));
+  CHECK_FALSE(obs.set_measurement_range(std::numeric_limits<S>::quiet_NaN(), S(1)));
+}
+
 TEMPLATE_TEST_CASE("Non-finite measurements and inputs are held out of the state", "[observe][luenberger][faults]",
                    float, double) {
   using S = TestType;

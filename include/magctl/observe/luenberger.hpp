@@ -87,7 +87,10 @@
 /// A non-finite y(k) is dropped (the sample is a pure model prediction, as when no measurement
 /// arrives); a non-finite u(k) skips the time update (the estimate is held for that sample).
 /// Either raises `Fault::non_finite_input` in `faults()` for that sample; the state is never
-/// poisoned, and the next finite sample clears the flag. `predict(u)` without a preceding
+/// poisoned, and the next finite sample clears the flag. A y outside `set_measurement_range`
+/// is dropped the same way (`Fault::out_of_range`); so is a finite y whose innovation exceeds
+/// √max of the scalar (1e154 in double, 1.8e19 in float: no sensor's reading, and the update
+/// would overflow — `non_finite_input`); an update that still overflows is not taken. `predict(u)` without a preceding
 /// `correct(y)` is a model-only prediction; calling `correct` twice keeps the last y.
 ///
 /// ## Guarantees
@@ -196,7 +199,14 @@ class LuenbergerObserver {
   [[gnu::always_inline]] void correct(S y) noexcept {
     faults_ = Fault::none;
     st_.in_sample = true;
-    if (!is_finite(y)) {
+    if (!is_finite(y) || y < y_lo_ || y > y_hi_) {
+      faults_ |= is_finite(y) ? Fault::out_of_range : Fault::non_finite_input;
+      st_.measured = false;
+      if constexpr (!predictor) st_.posterior = st_.prior;
+      return;
+    }
+    const S innovation = y - model_.C().row(0).dot(st_.prior);  // D u(k) is subtracted in predict()
+    if (!(std::abs(innovation) <= absurd_)) {  // beyond √max: an update would overflow, no sensor reads it
       faults_ |= Fault::non_finite_input;
       st_.measured = false;
       if constexpr (!predictor) st_.posterior = st_.prior;
@@ -204,7 +214,7 @@ class LuenbergerObserver {
     }
     st_.measured = true;
     st_.y = y;
-    st_.innovation = y - model_.C().row(0).dot(st_.prior);  // D u(k) is subtracted in predict()
+    st_.innovation = innovation;
     if constexpr (!predictor) {
       if (feedthrough_) {
         st_.posterior = st_.prior;  // x̂(k|k) needs u(k): completed in predict()
@@ -235,12 +245,14 @@ class LuenbergerObserver {
     } else {
       st_.innovation = S(0);
     }
+    const Vector before = st_.prior;
     if constexpr (predictor) {
       time_update(u, st_.y, measured);
     } else {
       if (feedthrough_ && measured) st_.posterior.noalias() = st_.prior + gain_ * st_.innovation;
       time_update(u, st_.y, measured);
     }
+    hold_if_overflowed(before);
   }
 
   /// One whole sample with u(k) and y(k) of the same k: `correct(y); predict(u);` (the same
@@ -255,9 +267,12 @@ class LuenbergerObserver {
         st_.innovation = S(0);
         return;
       }
-      const bool y_ok = is_finite(y);
-      if (!y_ok) faults_ = Fault::non_finite_input;
+      const bool in_range = is_finite(y) && y >= y_lo_ && y <= y_hi_;
+      const bool y_ok = in_range && std::abs(y - model_.C().row(0).dot(st_.prior)) <= absurd_;
+      if (!y_ok) faults_ = is_finite(y) && !in_range ? Fault::out_of_range : Fault::non_finite_input;
+      const Vector before = st_.prior;
       time_update(u, y, y_ok);
+      hold_if_overflowed(before);
     } else {
       correct(y);
       predict(u);
@@ -321,6 +336,17 @@ class LuenbergerObserver {
     st_.posterior = st_.prior;
   }
 
+  /// The measurement's valid range (the sensor's full scale): a y outside is dropped as a
+  /// non-finite one is, with `Fault::out_of_range`. Default: none (±∞). lo < hi, not NaN.
+  [[nodiscard]] Status set_measurement_range(S lo, S hi) noexcept {
+    if (lo != lo || hi != hi || !(lo < hi))
+      return make_error(ErrorCode::invalid_argument, "LuenbergerObserver: measurement range [", lo, ", ", hi,
+                        "] must satisfy lo < hi");
+    y_lo_ = lo;
+    y_hi_ = hi;
+    return {};
+  }
+
   /// Replaces the gain (state kept: bumpless), validated as in `make`; on error nothing changes.
   [[nodiscard]] Status set_gain(const Vector& gain) noexcept {
     auto rho = validate_gain(model_, gain);
@@ -340,6 +366,15 @@ class LuenbergerObserver {
 
   void derive() noexcept {
     if constexpr (predictor) g_ = model_.B().col(0) - gain_ * model_.D()(0, 0);
+  }
+
+  /// A finite but absurd y (1e308) can overflow the update: the sample is then not taken — the
+  /// estimate stays where it was, flagged `non_finite_input` — so the state is never poisoned.
+  void hold_if_overflowed(const Vector& before) noexcept {
+    if (is_finite(st_.prior)) return;
+    st_.prior = before;
+    if constexpr (!predictor) st_.posterior = before;
+    faults_ |= Fault::non_finite_input;
   }
 
   /// prior ← F prior + G u + L y (predictor, measured), A prior + B u (predictor, no
@@ -379,6 +414,8 @@ class LuenbergerObserver {
   Vector gain_;
   bool feedthrough_;
   S rho_;
+  S y_lo_ = -std::numeric_limits<S>::infinity(), y_hi_ = std::numeric_limits<S>::infinity();
+  S absurd_ = std::sqrt(std::numeric_limits<S>::max());  // an innovation beyond it is no measurement
   // derived coefficient (predictor): G = B − L D
   Vector g_ = zero_vector<S, N>(0);
   // state
