@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <vector>
 
 #include "magctl/commission/procedure.hpp"
 #include "magctl/io/controller_file.hpp"
@@ -30,6 +31,21 @@ constexpr const char* rig_text = R"({
   "saturation_v": 4
 })";
 
+/// The demo's rig and a spec of `refs` (magctl-sim reference objects); the reason on failure.
+magctl::Result<std::unique_ptr<magctl::commission::SimRig>> rig_and_spec(magctl::commission::Spec& spec,
+                                                                         const std::vector<nlohmann::json>& refs) {
+  namespace t = magctl::commission::tool;
+  auto rig = magctl::commission::SimRig::from_text(rig_text, "terfenol rig");
+  if (!rig) return rig.error();
+  t::Failure f;
+  for (const auto& j : refs) {
+    auto r = t::make_reference(j, (*rig)->info().sample_rate_hz, "", "demo", f);
+    if (!r) return magctl::make_error(magctl::ErrorCode::invalid_argument, f.message.c_str());
+    spec.references.push_back(std::move(*r));
+  }
+  return rig;
+}
+
 }  // namespace
 
 int run_commissioning(const std::string& out_dir) {
@@ -39,16 +55,12 @@ int run_commissioning(const std::string& out_dir) {
     std::fprintf(stderr, "magctl-demo: commissioning: %s\n", what.c_str());
     return 1;
   };
-  auto rig = SimRig::from_text(rig_text, "terfenol rig");
+  Spec spec;
+  std::vector<nlohmann::json> refs;
+  for (double a : {15.0, 20.0, 30.0}) refs.push_back({{"type", "sine"}, {"amplitude_um", a}, {"frequency_hz", 50}});
+  auto rig = rig_and_spec(spec, refs);
   if (!rig) return fail(std::string(rig.error().what()));
   const double fs = (*rig)->info().sample_rate_hz;
-  Spec spec;
-  t::Failure f;
-  for (double a : {15.0, 20.0, 30.0}) {
-    auto r = t::make_reference({{"type", "sine"}, {"amplitude_um", a}, {"frequency_hz", 50}}, fs, "", "demo", f);
-    if (!r) return fail(f.message);
-    spec.references.push_back(std::move(*r));
-  }
   std::fflush(stdout);
   std::fprintf(stderr, "0. commissioning the simulated Terfenol-D actuator (magctl-commission's procedure)\n");
   auto c = commission(**rig, spec);
@@ -101,14 +113,10 @@ int run_warming(const std::string& out_dir) {
   };
   // Commissioned cold for 20 um at 50 Hz about 10 um (room for the rod's expansion), then run
   // for 60 s on the same actuator with its thermal state (heat capacity 20 J/K: docs/adaptive.md).
-  auto rig = SimRig::from_text(rig_text, "terfenol rig");
+  Spec spec;
+  auto rig = rig_and_spec(spec, {{{"type", "sine"}, {"amplitude_um", 20}, {"frequency_hz", 50}, {"offset_um", 10}}});
   if (!rig) return fail(std::string(rig.error().what()));
   const double fs = (*rig)->info().sample_rate_hz;
-  Spec spec;
-  t::Failure f;
-  auto r = t::make_reference({{"type", "sine"}, {"amplitude_um", 20}, {"frequency_hz", 50}, {"offset_um", 10}}, fs, "", "demo", f);
-  if (!r) return fail(f.message);
-  spec.references.push_back(std::move(*r));
   std::fflush(stdout);
   std::fprintf(stderr, "0b. commissioning for 20 um about 10 um, then 60 s on the actuator warming up\n");
   auto c = commission(**rig, spec);
